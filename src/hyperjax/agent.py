@@ -1,0 +1,72 @@
+"""The meta-RL agent: task encoder + actor-critic, as one flax module with plain-pytree params.
+
+Parameters: `{"params": {"encoder": ..., "policy": ...}}`. `__call__` is one time step for a
+batch of envs; `unroll` runs a whole rollout `(T, B, ...)`: inputs embedded at once, only the
+GRU cell inside `lax.scan` (hidden state reset at trial starts), then the policy on all
+`T * B` samples in one batch — for RL2's recurrent PPO update.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from flax import linen as nn
+
+from hyperjax.config import Config
+from hyperjax.encoders.rl2 import TransitionGRU, encode_action, reset_at_trial_start
+from hyperjax.networks.policy import ActorCritic
+
+
+class StepInput(NamedTuple):
+    """What the agent sees at time t, for a batch `(B, ...)` (or a rollout `(T, B, ...)`)."""
+
+    obs: jax.Array  # normalised state s_t
+    prev_action: jax.Array  # a_{t-1}, zero at trial start
+    prev_reward: jax.Array  # r_{t-1}, zero at trial start
+    trial_start: jax.Array  # bool: s_t is the first state of a trial
+
+
+class Agent(nn.Module):
+    config: Config
+    action_dim: int
+    discrete: bool
+
+    def setup(self):
+        self.encoder = TransitionGRU(self.config.gru_size, self.config.embed_dim)
+        self.policy = ActorCritic(self.config, self.action_dim, self.discrete)
+
+    def _embed(self, x: StepInput) -> jax.Array:
+        return self.encoder.embed(encode_action(x.prev_action, self.action_dim, self.discrete), x.prev_reward, x.obs)
+
+    def __call__(self, h: jax.Array, x: StepInput):
+        """One step: `h (B, H)` -> (h', actor_out (B, A), value (B,))."""
+        h = self.encoder.step(reset_at_trial_start(h, x.trial_start), self._embed(x))
+        actor_out, value = self.policy(x.obs, h)
+        return h, actor_out, value
+
+    def unroll(self, h0: jax.Array, xs: StepInput):
+        """A rollout: `h0 (B, H)`, `xs` leading `(T, B)` -> (h_T, actor_out (T, B, A), value (T, B))."""
+        embedded = self._embed(xs)
+
+        def gru(h, inp):
+            e, start = inp
+            h = self.encoder.step(reset_at_trial_start(h, start), e)
+            return h, h
+
+        h_T, hs = nn.scan(lambda mdl, h, inp: gru(h, inp), variable_broadcast="params", split_rngs={"params": False})(
+            self, h0, (embedded, xs.trial_start))
+        actor_out, value = self.policy(xs.obs, hs)
+        return h_T, actor_out, value
+
+
+def unroll(agent: Agent, params, h0: jax.Array, xs: StepInput):
+    return agent.apply(params, h0, xs, method=Agent.unroll)
+
+
+def init_params(agent: Agent, key: jax.Array, obs_dim: int):
+    h = jnp.zeros((1, agent.config.gru_size))
+    prev_action = jnp.zeros((1,), jnp.int32) if agent.discrete else jnp.zeros((1, agent.action_dim))
+    x = StepInput(jnp.zeros((1, obs_dim)), prev_action, jnp.zeros((1,)), jnp.ones((1,), bool))
+    return agent.init(key, h, x)

@@ -1,0 +1,81 @@
+"""The `hyperjax` command: `list` experiments, `run` one."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2
+        print(f"hyperjax: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if value != int(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return int(value)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="hyperjax", description="Hypernetworks in meta-RL: train and analyse.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub.add_parser("list", help="list experiments, one a line, with a description")
+    run = sub.add_parser("run", help="train an experiment")
+    run.add_argument("experiment")
+    run.add_argument("--seeds", type=_positive_int, default=1, help="seeds, vmapped in one compiled call")
+    run.add_argument("--frames", type=_positive_int, default=None,
+                     help="env steps per seed (default: the experiment's)")
+    run.add_argument("--out", type=Path, default=None, help="run directory (default runs/EXPERIMENT)")
+    run.add_argument("--set", dest="overrides", nargs="*", default=[], metavar="KEY=VALUE",
+                     help="override config fields, e.g. --set lr=3e-4 num_envs=64")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    from hyperjax import experiments
+    from hyperjax.config import ConfigError, apply_overrides
+
+    if args.command == "list":
+        for name, cfg in sorted(experiments.registry().items()):
+            print(f"{name:28s} {cfg.description}")
+        return 0
+
+    try:
+        config = experiments.get(args.experiment)
+        overrides = list(args.overrides)
+        if args.frames is not None:
+            overrides.append(f"frames={args.frames}")
+        config = apply_overrides(config, overrides)
+    except ConfigError as e:
+        print(f"hyperjax: error: {e}", file=sys.stderr)
+        return 2
+
+    from hyperjax.runner import RunError, run
+
+    out = args.out or Path("runs") / args.experiment
+    try:
+        summary = run(args.experiment, config, args.seeds, out, progress=not args.quiet)
+    except RunError as e:
+        print(f"hyperjax: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"hyperjax: interrupted; checkpoints so far are in {out / 'checkpoints'}", file=sys.stderr)
+        return 130
+    print(f"{args.experiment}: return {summary['return_mean']:.2f} ± {summary['return_se']:.2f} "
+          f"over {args.seeds} seed(s) after {summary['frames']:,} frames; "
+          f"{summary['env_steps_per_second']:,.0f} env-steps/s, compile {summary['compile_seconds']:.1f} s, "
+          f"wall {summary['wall_seconds']:.0f} s -> {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,54 @@
+"""RL2's task encoder: a GRU over (previous action, previous reward, current state).
+
+The hidden state is the task embedding the policy conditions on; it is reset to zero only at
+trial starts (not at episode boundaries inside a trial) and trained end to end through the
+PPO loss. Each input is embedded (Linear -> ReLU) before the GRU, as in VariBAD's encoder.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import linen as nn
+
+from hyperjax.initialisers.base import orthogonal
+
+
+def encode_action(action: jax.Array, action_dim: int, discrete: bool) -> jax.Array:
+    """(B,) int or (B, A) float -> (B, A) float."""
+    if discrete:
+        return jax.nn.one_hot(action, action_dim)
+    return action.astype(jnp.float32)
+
+
+class TransitionGRU(nn.Module):
+    """The recurrent encoder: embed (a, r, s) (Linear -> ReLU each), then a GRU step.
+
+    `embed` has no recurrence, so a rollout embeds all `(T, B)` inputs at once and only the
+    GRU cell runs inside the time scan."""
+
+    hidden_size: int
+    embed_dim: int
+
+    def setup(self):
+        self.action_embed = nn.Dense(self.embed_dim)
+        self.reward_embed = nn.Dense(self.embed_dim)
+        self.state_embed = nn.Dense(self.embed_dim)
+        self.gru = nn.GRUCell(self.hidden_size, recurrent_kernel_init=orthogonal())
+
+    def embed(self, action: jax.Array, reward: jax.Array, state: jax.Array) -> jax.Array:
+        """(..., A), (...), (..., S) -> (..., 3 * embed_dim)."""
+        return jnp.concatenate([nn.relu(self.action_embed(action)), nn.relu(self.reward_embed(reward[..., None])),
+                                nn.relu(self.state_embed(state))], axis=-1)
+
+    def step(self, h: jax.Array, embedded: jax.Array) -> jax.Array:
+        h, _ = self.gru(h, embedded)
+        return h
+
+    def __call__(self, h, action, reward, state):
+        return self.step(h, self.embed(action, reward, state))
+
+
+def reset_at_trial_start(h: jax.Array, trial_start: jax.Array) -> jax.Array:
+    """Zero the hidden state of every env whose trial starts now; `h (B, H)`, `trial_start (B,)`."""
+    return jnp.where(trial_start[:, None], 0.0, h)

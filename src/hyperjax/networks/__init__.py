@@ -1,0 +1,1 @@
+"""Policy networks: the base MLP, the standard architecture, hypernetworks and FiLM."""

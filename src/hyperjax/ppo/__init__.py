@@ -1,0 +1,1 @@
+"""PPO pieces: GAE, the clipped losses, running normalisation, action distributions."""

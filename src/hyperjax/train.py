@@ -1,0 +1,206 @@
+"""The trainer: `make_train(config)` builds pure, jit-compiled functions over a `TrainState`.
+
+    trainer = make_train(config)
+    state = trainer.init(key)                      # one seed
+    state, metrics = trainer.run_chunk(state)      # `chunk_updates` PPO updates, one lax.scan
+    state, metrics = trainer.train(key)            # the whole run: init + scan over chunks
+
+One update = rollout (lax.scan over `num_steps` vmapped env steps) -> GAE -> PPO epochs x
+recurrent minibatches (lax.scans). Everything a run needs lives in `TrainState`, a pytree,
+so `jax.vmap` sweeps seeds (and learning rates: `init(key, lr)`), and checkpoints hold it
+whole. Metrics are summed per chunk, never kept per step: memory does not grow with training.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from hyperjax_envs import Trial, TrialState, make
+
+from hyperjax.agent import Agent, StepInput, init_params, unroll
+from hyperjax.config import Config
+from hyperjax.ppo import distributions as dist
+from hyperjax.ppo.gae import gae
+from hyperjax.ppo.loss import ppo_loss
+from hyperjax.ppo.normalisation import RunningStats, init_stats, normalise, scale_rewards, update_stats
+
+
+class EnvCarry(NamedTuple):
+    """The batch of environments and what the agent remembers about them, `(E, ...)`."""
+
+    trial_state: TrialState
+    obs: jax.Array  # raw s_t
+    prev_action: jax.Array
+    prev_reward: jax.Array
+    trial_start: jax.Array  # bool
+    hidden: jax.Array  # encoder state before reset-masking, (E, H)
+    discounted_return: jax.Array  # for reward normalisation
+    trial_return: jax.Array  # return of the trial in progress
+
+
+class TrainState(NamedTuple):
+    params: Any
+    opt_state: Any
+    obs_stats: RunningStats
+    return_stats: RunningStats
+    env: EnvCarry
+    key: jax.Array
+    update: jax.Array  # () int32, updates done
+
+
+class Transition(NamedTuple):
+    x: StepInput  # what the agent saw (raw obs; normalised at use)
+    hidden: jax.Array
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    reward: jax.Array
+    done: jax.Array
+
+
+# Metrics summed over a chunk; the host divides sums by counts.
+METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm")
+
+
+def make_optimizer(config: Config, lr) -> optax.GradientTransformation:
+    return optax.chain(
+        optax.clip_by_global_norm(config.max_grad_norm),
+        optax.inject_hyperparams(optax.adam)(learning_rate=lr, eps=config.adam_eps),
+    )
+
+
+@dataclass(frozen=True)
+class Trainer:
+    config: Config
+    trial: Trial
+    agent: Agent
+
+    # ------------------------------------------------------------------ init
+    def init(self, key: jax.Array, lr=None) -> TrainState:
+        cfg, trial = self.config, self.trial
+        lr = cfg.lr if lr is None else lr
+        k_params, k_env, key = jax.random.split(key, 3)
+        params = init_params(self.agent, k_params, trial.obs_dim)
+        opt_state = make_optimizer(cfg, lr).init(params)
+        trial_state, obs = jax.vmap(trial.reset)(jax.random.split(k_env, cfg.num_envs))
+        E = cfg.num_envs
+        prev_action = jnp.zeros((E,), jnp.int32) if trial.discrete else jnp.zeros((E, trial.action_dim))
+        env = EnvCarry(trial_state, obs, prev_action, jnp.zeros(E), jnp.ones(E, bool),
+                       jnp.zeros((E, cfg.gru_size)), jnp.zeros(E), jnp.zeros(E))
+        return TrainState(params, opt_state, init_stats((trial.obs_dim,)), init_stats(), env, key, jnp.int32(0))
+
+    # --------------------------------------------------------------- rollout
+    def _norm_obs(self, stats, obs):
+        return normalise(stats, obs) if self.config.normalise_obs else obs
+
+    def _policy_input(self, stats, x: StepInput) -> StepInput:
+        return x._replace(obs=self._norm_obs(stats, x.obs))
+
+    def _rollout(self, state: TrainState):
+        cfg, trial = self.config, self.trial
+        log_std = state.params["params"]["policy"].get("log_std") if not trial.discrete else None
+
+        def env_step(carry, key):
+            env: EnvCarry = carry
+            x = StepInput(env.obs, env.prev_action, env.prev_reward, env.trial_start)
+            h, actor_out, value = self.agent.apply(state.params, env.hidden, self._policy_input(state.obs_stats, x))
+            action = dist.sample(key, actor_out, log_std, trial.discrete)
+            logp = dist.log_prob(actor_out, log_std, action, trial.discrete)
+            env_action = action if trial.discrete else jnp.clip(action, -1.0, 1.0)
+            trial_state, ts = jax.vmap(trial.step)(env.trial_state, env_action)
+            done = ts.done
+            zero_if_done = lambda v: jnp.where(done.reshape(done.shape + (1,) * (v.ndim - 1)), jnp.zeros_like(v), v)
+            new_env = EnvCarry(
+                trial_state=trial_state,
+                obs=ts.obs,
+                prev_action=zero_if_done(action),
+                prev_reward=zero_if_done(ts.reward),
+                trial_start=done,
+                hidden=h,
+                discounted_return=env.discounted_return * cfg.gamma * (1.0 - done) + ts.reward,
+                trial_return=zero_if_done(env.trial_return + ts.reward),
+            )
+            transition = Transition(x, env.hidden, action, logp, value, ts.reward, done)
+            stats = (env.trial_return + ts.reward, done, new_env.discounted_return)
+            return new_env, (transition, stats)
+
+        keys = jax.random.split(state.key, cfg.num_steps + 1)
+        env, (traj, (trial_returns, dones, disc_returns)) = jax.lax.scan(env_step, state.env, keys[1:])
+        x_last = StepInput(env.obs, env.prev_action, env.prev_reward, env.trial_start)
+        _, _, last_value = self.agent.apply(state.params, env.hidden, self._policy_input(state.obs_stats, x_last))
+        done_f = dones.astype(jnp.float32)
+        episode_stats = {"trial_return_sum": jnp.sum(trial_returns * done_f), "trials": jnp.sum(done_f)}
+        return state._replace(env=env, key=keys[0]), traj, last_value, disc_returns, episode_stats
+
+    # ---------------------------------------------------------------- update
+    def _loss(self, params, obs_stats, mb: Transition, advantages, returns):
+        cfg, trial = self.config, self.trial
+        _, actor_out, value = unroll(self.agent, params, mb.hidden[0], self._policy_input(obs_stats, mb.x))
+        log_std = params["params"]["policy"].get("log_std") if not trial.discrete else None
+        new_logp = dist.log_prob(actor_out, log_std, mb.action, trial.discrete)
+        ent = dist.entropy(actor_out, log_std, trial.discrete)
+        return ppo_loss(new_logp, mb.log_prob, advantages, value, mb.value, returns, ent,
+                        clip_eps=cfg.clip_eps, value_coef=cfg.value_coef, entropy_coef=cfg.entropy_coef)
+
+    def _update(self, state: TrainState, _):
+        cfg = self.config
+        state, traj, last_value, disc_returns, episode_stats = self._rollout(state)
+
+        return_stats = update_stats(state.return_stats, disc_returns.reshape(-1))
+        rewards = scale_rewards(return_stats, traj.reward) if cfg.normalise_rewards else traj.reward
+        advantages, returns = gae(rewards, traj.value, traj.done, last_value, cfg.gamma, cfg.gae_lambda)
+
+        optimizer = make_optimizer(cfg, cfg.lr)
+        grad_fn = jax.value_and_grad(self._loss, has_aux=True)
+        M = cfg.num_minibatches
+
+        def minibatch_step(carry, idx):
+            params, opt_state = carry
+            take = lambda v: jnp.take(v, idx, axis=1)  # split envs, keep time order
+            mb = jax.tree.map(take, traj)
+            (_, parts), grads = grad_fn(params, state.obs_stats, mb, take(advantages), take(returns))
+            updates, opt_state = optimizer.update(grads, opt_state, params)
+            params = optax.apply_updates(params, updates)
+            parts = dict(parts, grad_norm=optax.tree.norm(grads))
+            return (params, opt_state), parts
+
+        def epoch(carry, key):
+            perm = jax.random.permutation(key, cfg.num_envs).reshape(M, -1)
+            return jax.lax.scan(minibatch_step, carry, perm)
+
+        key, k_epochs = jax.random.split(state.key)
+        (params, opt_state), parts = jax.lax.scan(epoch, (state.params, state.opt_state),
+                                                  jax.random.split(k_epochs, cfg.ppo_epochs))
+        obs_stats = update_stats(state.obs_stats, traj.x.obs.reshape(-1, traj.x.obs.shape[-1])) \
+            if cfg.normalise_obs else state.obs_stats
+        state = state._replace(params=params, opt_state=opt_state, obs_stats=obs_stats, return_stats=return_stats,
+                               key=key, update=state.update + 1)
+        metrics = {k: v.mean() for k, v in parts.items()} | episode_stats
+        return state, metrics
+
+    # ----------------------------------------------------------------- chunk
+    def run_chunk(self, state: TrainState):
+        """`chunk_updates` updates; metrics summed (returns, trial counts) or averaged (losses)."""
+        state, per_update = jax.lax.scan(self._update, state, None, length=self.config.chunk_updates)
+        metrics = {k: per_update[k].mean() for k in METRIC_KEYS}
+        metrics["trial_return_sum"] = per_update["trial_return_sum"].sum()
+        metrics["trials"] = per_update["trials"].sum()
+        return state, metrics
+
+    def train(self, key: jax.Array, lr=None):
+        """The whole run in one call (tests, sweeps): returns (final state, per-chunk metrics)."""
+        return jax.lax.scan(lambda s, _: self.run_chunk(s), self.init(key, lr), None, length=self.config.num_chunks)
+
+
+def make_trial(config: Config) -> Trial:
+    return Trial(make(config.env), config.episodes_per_trial or None)
+
+
+def make_train(config: Config) -> Trainer:
+    config = config.validate()
+    trial = make_trial(config)
+    return Trainer(config, trial, Agent(config, trial.action_dim, trial.discrete))
