@@ -23,6 +23,16 @@ def _positive_int(text: str) -> int:
     return int(value)
 
 
+def _lr_list(text: str) -> list[float]:
+    try:
+        lrs = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+    if not lrs or any(lr <= 0 for lr in lrs):
+        raise argparse.ArgumentTypeError(f"learning rates must be positive, got {text!r}")
+    return lrs
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hyperjax", description="Hypernetworks in meta-RL: train and analyse.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -35,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="run directory (default runs/EXPERIMENT)")
     run.add_argument("--set", dest="overrides", nargs="*", default=[], metavar="KEY=VALUE",
                      help="override config fields, e.g. --set lr=3e-4 num_envs=64")
+    run.add_argument("--lrs", type=_lr_list, default=None, metavar="LR,LR,...",
+                     help="learning rates to sweep (vmapped, crossed with seeds), e.g. 3e-3,1e-3,3e-4")
+    run.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -54,24 +67,28 @@ def main(argv: list[str] | None = None) -> int:
         overrides = list(args.overrides)
         if args.frames is not None:
             overrides.append(f"frames={args.frames}")
+        if args.resume and (overrides or args.lrs or args.seeds != 1):
+            raise ConfigError("--resume continues a run with its saved config; drop --set/--frames/--seeds/--lrs")
         config = apply_overrides(config, overrides)
     except ConfigError as e:
         print(f"hyperjax: error: {e}", file=sys.stderr)
         return 2
 
-    from hyperjax.runner import RunError, run
+    from hyperjax.runner import RunError, RunInterrupted, run
 
     out = args.out or Path("runs") / args.experiment
     try:
-        summary = run(args.experiment, config, args.seeds, out, progress=not args.quiet)
+        summary = run(args.experiment, config, args.seeds, out, lrs=args.lrs, resume=args.resume,
+                      progress=not args.quiet)
     except RunError as e:
         print(f"hyperjax: error: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"hyperjax: interrupted; checkpoints so far are in {out / 'checkpoints'}", file=sys.stderr)
+    except RunInterrupted as e:
+        print(f"hyperjax: {e}", file=sys.stderr)
         return 130
-    print(f"{args.experiment}: return {summary['return_mean']:.2f} ± {summary['return_se']:.2f} "
-          f"over {args.seeds} seed(s) after {summary['frames']:,} frames; "
+    lr_note = f" (best lr {summary['best_lr']:g})" if len(summary["lrs"]) > 1 else ""
+    print(f"{args.experiment}: return {summary['return_mean']:.2f} ± {summary['return_se']:.2f}{lr_note} "
+          f"over {summary['seeds']} seed(s) after {summary['frames']:,} frames; "
           f"{summary['env_steps_per_second']:,.0f} env-steps/s, compile {summary['compile_seconds']:.1f} s, "
           f"wall {summary['wall_seconds']:.0f} s -> {out}/")
     return 0

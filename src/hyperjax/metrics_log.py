@@ -11,39 +11,46 @@ from hyperjax.train import METRIC_KEYS
 
 
 class MetricsLog:
-    def __init__(self, out: Path, seeds: int):
-        self.seeds = seeds
-        self.columns = (["chunk", "frames", "return_mean", "return_se"]
-                        + [f"return_seed_{i}" for i in range(seeds)]
-                        + list(METRIC_KEYS) + ["trials", "env_steps_per_second", "wall_seconds"])
+    """Appends rows to `out/metrics.csv`; `keep_chunks=k` (resume) first drops rows of chunks >= k."""
+
+    def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0):
+        self.columns = (["chunk", "frames", "return_mean", "return_se"] + [f"return_{x}" for x in labels]
+                        + list(METRIC_KEYS) + ["trials", "env_steps_per_second", "train_seconds"])
         path = Path(out) / "metrics.csv"
-        new = not path.exists()
-        self._file = open(path, "a", newline="")
+        rows = []
+        if keep_chunks and path.exists():
+            with open(path, newline="") as f:
+                rows = [r for r in csv.reader(f)][1:]
+            rows = [r for r in rows if int(r[0]) < keep_chunks]
+        self.last_train_seconds = float(rows[-1][-1]) if rows else 0.0
+        self._file = open(path, "w", newline="")
         self._csv = csv.writer(self._file)
-        if new:
-            self._csv.writerow(self.columns)
+        self._csv.writerow(self.columns)
+        self._csv.writerows(rows)
+        self._file.flush()
         self._tb = None
         try:
             from tensorboardX import SummaryWriter
 
             self._tb = SummaryWriter(str(Path(out) / "tensorboard"))
-        except ImportError:  # optional: CSV is the record
+        except ImportError:  # optional: the CSV is the record
             pass
+        self.labels = labels
 
-    def write(self, *, chunk: int, frames: int, returns: np.ndarray, metrics: dict, sps: float, wall: float):
+    def write(self, *, chunk: int, frames: int, returns: np.ndarray, metrics: dict, sps: float,
+              train_seconds: float):
         finite = returns[np.isfinite(returns)]
         mean = float(finite.mean()) if finite.size else float("nan")
         se = float(finite.std(ddof=1) / np.sqrt(finite.size)) if finite.size > 1 else 0.0
         losses = {k: float(np.mean(metrics[k])) for k in METRIC_KEYS}
-        row = [chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
-               *(f"{losses[k]:.6g}" for k in METRIC_KEYS), int(np.sum(metrics["trials"])), f"{sps:.1f}",
-               f"{wall:.2f}"]
-        self._csv.writerow(row)
+        self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
+                            *(f"{losses[k]:.6g}" for k in METRIC_KEYS), int(np.sum(metrics["trials"])),
+                            f"{sps:.1f}", f"{train_seconds:.3f}"])
         self._file.flush()
         if self._tb is not None:
             self._tb.add_scalar("return/mean", mean, frames)
-            for i, r in enumerate(returns):
-                self._tb.add_scalar(f"return/seed_{i}", float(r), frames)
+            for label, r in zip(self.labels, returns, strict=True):
+                self._tb.add_scalar(f"return/{label}", float(r), frames)
             for k, v in losses.items():
                 self._tb.add_scalar(f"loss/{k}", v, frames)
             self._tb.add_scalar("perf/env_steps_per_second", sps, frames)

@@ -1,8 +1,11 @@
 """The host loop: compile once, run chunks of updates, log, checkpoint, summarise.
 
-All side effects of a run live here. Inside a chunk everything is one jitted, vmapped call
-over seeds; between chunks the loop pulls a few scalars per seed to the host, updates the
-progress bar, appends a row to `metrics.csv` (and TensorBoard), and saves checkpoints.
+All side effects of a run live here. A run is a batch of *members* — seeds, crossed with
+learning rates when sweeping — trained by one jitted, vmapped call per chunk. Between chunks
+the loop pulls a few scalars per member to the host, updates the progress bar, appends a row
+to `metrics.csv` (and TensorBoard), and saves a checkpoint of the whole state every
+`checkpoint_every` chunks and at the end. Ctrl-C finishes the chunk in flight, saves, and
+exits; `--resume` continues from the latest checkpoint with identical results.
 """
 
 from __future__ import annotations
@@ -12,13 +15,16 @@ import json
 import math
 import os
 import shutil
+import signal
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from hyperjax.config import Config
+from hyperjax.config import Config, from_dict
 from hyperjax.train import METRIC_KEYS, make_train
 
 
@@ -26,24 +32,51 @@ class RunError(RuntimeError):
     """A run that cannot start or continue; the message is one line for the user."""
 
 
+class RunInterrupted(RuntimeError):
+    """Ctrl-C: the chunk in flight finished and was checkpointed."""
+
+
+@dataclass(frozen=True)
+class Members:
+    """The vmapped axis of a run: every (learning rate, seed) pair, learning rate major."""
+
+    seeds: int
+    lrs: tuple[float, ...]
+
+    @property
+    def size(self) -> int:
+        return self.seeds * len(self.lrs)
+
+    @property
+    def labels(self) -> list[str]:
+        if len(self.lrs) == 1:
+            return [f"seed_{s}" for s in range(self.seeds)]
+        return [f"lr{lr:g}_seed_{s}" for lr in self.lrs for s in range(self.seeds)]
+
+    def keys_and_lrs(self, base_seed: int):
+        keys = jax.random.split(jax.random.PRNGKey(base_seed), self.seeds)  # shared across lrs
+        keys = jnp.concatenate([keys] * len(self.lrs))
+        lrs = jnp.repeat(jnp.asarray(self.lrs, jnp.float32), self.seeds)
+        return keys, lrs
+
+
 def chunk_returns(metrics) -> np.ndarray:
-    """Mean trial return per seed over the chunk (nan where no trial finished)."""
+    """Mean trial return per member over the chunk (nan where no trial finished)."""
     s, n = np.asarray(metrics["trial_return_sum"]), np.asarray(metrics["trials"])
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(n > 0, s / np.maximum(n, 1), np.nan)
 
 
 def final_metric(frames: np.ndarray, returns: np.ndarray, fraction: float = 0.01) -> np.ndarray:
-    """The paper's metric per seed: mean return over the last `fraction` of training.
+    """The paper's metric per member: mean return over the last `fraction` of training.
 
     `frames (C,)` at the end of each logged chunk, `returns (C, S)`. Uses at least the last chunk."""
-    start = frames[-1] * (1 - fraction)
-    rows = frames > start
+    rows = frames > frames[-1] * (1 - fraction)
     rows[-1] = True
     return np.nanmean(returns[rows], axis=0)
 
 
-def mean_se(x: np.ndarray) -> tuple[float, float]:
+def mean_se(x) -> tuple[float, float]:
     x = np.asarray(x, dtype=float)
     se = float(np.std(x, ddof=1) / math.sqrt(len(x))) if len(x) > 1 else 0.0
     return float(np.mean(x)), se
@@ -54,16 +87,38 @@ def device_name() -> str:
     return f"{d.platform}:{getattr(d, 'device_kind', d.platform)}"
 
 
+def read_config(out: Path) -> dict:
+    path = Path(out) / "config.json"
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise RunError(f"{out} is not a run directory (no config.json)") from None
+    except (json.JSONDecodeError, OSError) as e:
+        raise RunError(f"{path} is unreadable: {e}") from None
+
+
+def read_metrics(out: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(frames (C,), returns (C, members), member labels) from a run's metrics.csv."""
+    with open(Path(out) / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise RunError(f"{out}/metrics.csv has no rows")
+    cols = [k for k in rows[0] if k.startswith("return_") and k not in ("return_mean", "return_se")]
+    frames = np.asarray([int(r["frames"]) for r in rows])
+    returns = np.asarray([[float(r[c]) for c in cols] for r in rows])
+    return frames, returns, [c[len("return_"):] for c in cols]
+
+
 def prepare_out_dir(out: Path, experiment: str) -> None:
-    """Refuse a directory that holds another experiment; clear an old run of the same one."""
-    cfg_file = out / "config.json"
-    if cfg_file.exists():
-        try:
-            previous = json.loads(cfg_file.read_text()).get("experiment")
-        except (json.JSONDecodeError, OSError):
-            previous = None
+    """Refuse a directory that holds another experiment (or isn't a run); clear an old run of this one."""
+    if out.exists() and not out.is_dir():
+        raise RunError(f"--out {out} is a file, not a directory")
+    if (out / "config.json").exists():
+        previous = read_config(out).get("experiment")
         if previous != experiment:
             raise RunError(f"{out} holds a run of experiment {previous!r}, not {experiment!r}; choose another --out")
+    elif out.exists() and any(out.iterdir()):
+        raise RunError(f"{out} is not empty and holds no run; choose another --out")
     for name in ("metrics.csv", "summary.json", "curve.png", "checkpoints", "tensorboard"):
         p = out / name
         if p.is_dir():
@@ -73,21 +128,24 @@ def prepare_out_dir(out: Path, experiment: str) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
-def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarray) -> None:
+def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarray, members: Members) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    mean = np.nanmean(returns, axis=1)
-    if returns.shape[1] > 1:
-        se = np.nanstd(returns, axis=1, ddof=1) / np.sqrt(returns.shape[1])
-        ax.fill_between(frames, mean - se, mean + se, alpha=0.3, label="68% CI (± s.e.)")
-    ax.plot(frames, mean, label=f"mean of {returns.shape[1]} seed(s)")
+    for i, lr in enumerate(members.lrs):
+        r = returns[:, i * members.seeds:(i + 1) * members.seeds]
+        mean = np.nanmean(r, axis=1)
+        label = f"lr {lr:g}" if len(members.lrs) > 1 else f"mean of {members.seeds} seed(s)"
+        (line,) = ax.plot(frames, mean, label=label)
+        if members.seeds > 1:
+            se = np.nanstd(r, axis=1, ddof=1) / np.sqrt(members.seeds)
+            ax.fill_between(frames, mean - se, mean + se, alpha=0.25, color=line.get_color())
     ax.set_xlabel("frames (env steps per seed)")
     ax.set_ylabel("trial return")
-    ax.set_title(experiment)
+    ax.set_title(experiment + ("  (band: ± s.e., 68% CI)" if members.seeds > 1 else ""))
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     fig.tight_layout()
@@ -95,92 +153,141 @@ def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarr
     plt.close(fig)
 
 
-def run(experiment: str, config: Config, seeds: int, out: Path, progress: bool = True) -> dict:
-    """Train `seeds` seeds of `config` (vmapped) and write the run directory `out`."""
+def _all_finite(tree) -> jax.Array:
+    """Per member: are all parameters finite? (leading axis = members)."""
+    leaves = [jnp.all(jnp.isfinite(x).reshape(x.shape[0], -1), axis=1) for x in jax.tree.leaves(tree)]
+    return jnp.all(jnp.stack(leaves), axis=0)
+
+
+class _StopOnSigint:
+    """First Ctrl-C asks the loop to stop after the chunk in flight; a second one kills."""
+
+    def __init__(self):
+        self.requested = False
+
+    def __enter__(self):
+        self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            signal.signal(signal.SIGINT, self._previous)
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGINT, self._previous)
+        return False
+
+
+def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[float] | None = None,
+        resume: bool = False, progress: bool = True) -> dict:
+    """Train `seeds` seeds (x `lrs`) of `config`, vmapped, into the run directory `out`."""
     from tqdm import tqdm
-
-    out = Path(out)
-    prepare_out_dir(out, experiment)
-    (out / "config.json").write_text(json.dumps({"experiment": experiment, "seeds": seeds, **config.to_dict()},
-                                                indent=2, sort_keys=True))
-    wall_start = time.perf_counter()
-    trainer = make_train(config)
-    keys = jax.random.split(jax.random.PRNGKey(config.seed), seeds)
-    state = jax.jit(jax.vmap(trainer.init))(keys)
-
-    t0 = time.perf_counter()
-    chunk_fn = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0).lower(state).compile()
-    compile_seconds = time.perf_counter() - t0
 
     from hyperjax.checkpoint import Checkpointer
     from hyperjax.metrics_log import MetricsLog
 
+    out = Path(out)
+    if resume:
+        saved = read_config(out)
+        if saved.get("experiment") != experiment:
+            raise RunError(f"{out} holds a run of experiment {saved.get('experiment')!r}, not {experiment!r}")
+        config, seeds, lrs = from_dict(saved).validate(), int(saved["seeds"]), saved["lrs"]
+    else:
+        lrs = [config.lr] if not lrs else list(lrs)
+        prepare_out_dir(out, experiment)
+        (out / "config.json").write_text(json.dumps(
+            {"experiment": experiment, "seeds": seeds, "lrs": lrs, **config.to_dict()}, indent=2, sort_keys=True))
+    members = Members(seeds, tuple(float(x) for x in lrs))
+
+    wall_start = time.perf_counter()
+    trainer = make_train(config)
+    state = jax.jit(jax.vmap(trainer.init))(*members.keys_and_lrs(config.seed))
     ckpt = Checkpointer(out / "checkpoints")
-    log = MetricsLog(out, seeds)
+    start_chunk, train_seconds = 0, 0.0
+    if resume:
+        start_chunk = ckpt.latest_step() or 0
+        if start_chunk == 0:
+            ckpt.close()
+            raise RunError(f"no checkpoint to resume in {out / 'checkpoints'}")
+        try:
+            state = ckpt.restore(state, start_chunk)
+        except Exception as e:  # orbax raises many kinds on damaged files
+            ckpt.close()
+            raise RunError(f"checkpoint {start_chunk} in {out / 'checkpoints'} cannot be restored "
+                           f"({type(e).__name__}); it may be corrupted") from None
+
+    t0 = time.perf_counter()
+    chunk_fn = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0).lower(state).compile()
+    compile_seconds = time.perf_counter() - t0
+    finite_fn = jax.jit(lambda s: _all_finite(s.params))
+
+    log = MetricsLog(out, members.labels, keep_chunks=start_chunk)
+    if resume:
+        train_seconds = log.last_train_seconds
     frames_per_chunk = config.chunk_updates * config.steps_per_update
-    frames_done, train_seconds = 0, 0.0
-    all_frames, all_returns = [], []
-    bar = tqdm(total=config.total_frames, unit="frames", disable=not progress, dynamic_ncols=True,
-               desc=experiment, unit_scale=True)
+    bar = tqdm(total=config.total_frames, initial=start_chunk * frames_per_chunk, unit="frames",
+               disable=not progress, dynamic_ncols=True, desc=experiment, unit_scale=True)
+    chunk = start_chunk
     try:
-        for chunk in range(config.num_chunks):
-            t = time.perf_counter()
-            state, metrics = chunk_fn(state)
-            metrics = jax.device_get(metrics)
-            dt = time.perf_counter() - t
-            train_seconds += dt
-            frames_done += frames_per_chunk
-            returns = chunk_returns(metrics)
-            if not np.all(np.isfinite([np.asarray(metrics[k]) for k in METRIC_KEYS])):
-                bad = [int(s) for s in np.where(~np.isfinite(np.asarray(metrics["value_loss"])))[0]]
-                raise RunError(f"non-finite loss in chunk {chunk} (seeds {bad or 'all'}); "
-                               f"last good checkpoint kept in {out / 'checkpoints'}")
-            sps = frames_per_chunk * seeds / dt
-            log.write(chunk=chunk, frames=frames_done, returns=returns, metrics=metrics, sps=sps,
-                      wall=time.perf_counter() - wall_start)
-            all_frames.append(frames_done)
-            all_returns.append(returns)
-            bar.update(frames_per_chunk)
-            bar.set_postfix(ret=f"{np.nanmean(returns):.2f}", sps=f"{sps:,.0f}")
-            if (chunk + 1) % config.checkpoint_every == 0 or chunk + 1 == config.num_chunks:
-                ckpt.save(chunk + 1, state)
+        with _StopOnSigint() as stop:
+            while chunk < config.num_chunks:
+                t = time.perf_counter()
+                state, metrics = chunk_fn(state)
+                metrics, finite = jax.device_get((metrics, finite_fn(state)))
+                dt = time.perf_counter() - t
+                losses_finite = np.all([np.isfinite(np.asarray(metrics[k])) for k in METRIC_KEYS], axis=0)
+                if not np.all(losses_finite & finite):
+                    bad = [members.labels[i] for i in np.where(~(losses_finite & finite))[0]]
+                    kept = ckpt.latest_step()
+                    raise RunError(f"non-finite loss or parameters in chunk {chunk} ({', '.join(bad)}); "
+                                   f"stopped; last good checkpoint: chunk {kept} in {out / 'checkpoints'}")
+                train_seconds += dt
+                chunk += 1
+                returns = chunk_returns(metrics)
+                sps = frames_per_chunk * members.size / dt
+                log.write(chunk=chunk - 1, frames=chunk * frames_per_chunk, returns=returns, metrics=metrics,
+                          sps=sps, train_seconds=train_seconds)
+                bar.update(frames_per_chunk)
+                bar.set_postfix(ret=f"{np.nanmean(returns):.2f}", sps=f"{sps:,.0f}")
+                if chunk % config.checkpoint_every == 0 or chunk == config.num_chunks or stop.requested:
+                    ckpt.save(chunk, state)
+                if stop.requested and chunk < config.num_chunks:
+                    raise RunInterrupted(f"interrupted after chunk {chunk} of {config.num_chunks}; checkpoint "
+                                         f"saved; continue with: hyperjax run {experiment} --out {out} --resume")
     finally:
         bar.close()
         log.close()
         ckpt.close()
 
-    frames_arr, returns_arr = np.asarray(all_frames), np.stack(all_returns)
-    per_seed = final_metric(frames_arr, returns_arr)
-    ret_mean, ret_se = mean_se(per_seed)
+    frames, returns, _ = read_metrics(out)
+    per_member = final_metric(frames, returns)
+    per_lr = {}
+    for i, lr in enumerate(members.lrs):
+        m, se = mean_se(per_member[i * seeds:(i + 1) * seeds])
+        per_lr[f"{lr:g}"] = {"return_mean": m, "return_se": se}
+    best = max(per_lr, key=lambda k: per_lr[k]["return_mean"])
     summary = {
         "experiment": experiment,
-        "frames": int(frames_done),
+        "frames": int(frames[-1]),
         "seeds": seeds,
-        "return_mean": ret_mean,
-        "return_se": ret_se,
-        "return_per_seed": [float(x) for x in per_seed],
+        "lrs": list(members.lrs),
+        "return_mean": per_lr[best]["return_mean"],
+        "return_se": per_lr[best]["return_se"],
+        "best_lr": float(best),
+        "per_lr": per_lr,
+        "return_per_member": dict(zip(members.labels, (float(x) for x in per_member), strict=True)),
         "metric": "mean trial return over the last 1% of training; mean and s.e. over seeds",
-        "env_steps_per_second": frames_done * seeds / train_seconds,
+        "env_steps_per_second": int(frames[-1]) * members.size / train_seconds,
         "compile_seconds": compile_seconds,
         "train_seconds": train_seconds,
         "wall_seconds": time.perf_counter() - wall_start,
+        "resumed_from_chunk": start_chunk if resume else None,
         "jax_version": jax.__version__,
         "device": device_name(),
         "cpu_count": os.cpu_count(),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    plot_curve(out, experiment, frames_arr, returns_arr)
+    plot_curve(out, experiment, frames, returns, members)
     return summary
-
-
-def read_metrics(out: Path) -> tuple[np.ndarray, np.ndarray]:
-    """(frames (C,), returns (C, S)) from a run's metrics.csv."""
-    with open(Path(out) / "metrics.csv") as f:
-        rows = list(csv.DictReader(f))
-    seed_cols = sorted((k for k in rows[0] if k.startswith("return_seed_")), key=lambda k: int(k.rsplit("_", 1)[1]))
-    frames = np.asarray([int(r["frames"]) for r in rows])
-    returns = np.asarray([[float(r[c]) for c in seed_cols] for r in rows])
-    return frames, returns
-
-
-__all__ = ["RunError", "run", "read_metrics", "final_metric", "mean_se", "chunk_returns"]

@@ -62,4 +62,4 @@ class BaseMLP(nn.Module):
 def base_apply(base_params, x: jax.Array) -> jax.Array:
     """Apply the base network given its parameter pytree; `x` (..., w0) -> (..., out)."""
     features = [base_params[n]["bias"].shape[-1] for n in layer_names(len(base_params))]
-    return BaseMLP(features).apply({"params": base_params}, x)
+    return BaseMLP(features, parent=None).apply({"params": base_params}, x)  # unbound, also inside a module

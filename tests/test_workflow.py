@@ -1,0 +1,148 @@
+"""Research workflow: resume is bit-identical, vmapped seeds match separate runs, NaN guard, bad input."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hyperjax.checkpoint import Checkpointer
+from hyperjax.config import Config
+from hyperjax.runner import RunError, read_metrics, run
+from hyperjax.train import Trainer, make_train
+
+TINY = Config(env="grid_world", frames=6 * 2 * 8 * 60, num_envs=8, num_steps=60, gru_size=8, base_size="XS",
+              num_minibatches=2, updates_per_chunk=2, checkpoint_every=1, description="tiny")
+
+
+def restore_final(out):
+    trainer = make_train(TINY)
+    like = jax.vmap(trainer.init)(jax.random.split(jax.random.PRNGKey(0), 1), jnp.full(1, TINY.lr))
+    ck = Checkpointer(out / "checkpoints")
+    state = ck.restore(like)
+    ck.close()
+    return state
+
+
+def test_resume_after_crash_is_bit_identical_and_metrics_have_no_gaps(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    run("tiny", TINY, 1, a, progress=False)
+    run("tiny", TINY, 1, b, progress=False)
+    # simulate a crash during chunk 6: checkpoint 5 never written (4 is the latest), chunk 5 already logged
+    for step in (5, 6):
+        shutil.rmtree(b / "checkpoints" / str(step))
+    lines = (b / "metrics.csv").read_text().splitlines()
+    (b / "metrics.csv").write_text("\n".join(lines[:7]) + "\n")  # header + chunks 0..5; 5 must be redone
+    (b / "summary.json").unlink()
+    summary = run("tiny", TINY, 1, b, resume=True, progress=False)
+    assert summary["resumed_from_chunk"] == 4
+    sa, sb = restore_final(a), restore_final(b)
+    for x, y in zip(jax.tree.leaves(sa), jax.tree.leaves(sb), strict=True):
+        np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+    fa, ra, _ = read_metrics(a)
+    fb, rb, _ = read_metrics(b)
+    np.testing.assert_array_equal(fa, fb)  # no gaps, no duplicates
+    assert list(fb) == sorted(set(fb))
+    np.testing.assert_array_equal(ra, rb)
+
+
+def test_vmapped_seeds_match_separate_runs():
+    trainer = make_train(TINY.replace(frames=3 * 2 * 8 * 60))
+    keys = jax.random.split(jax.random.PRNGKey(3), 3)
+    _, together = jax.jit(jax.vmap(trainer.train))(keys)
+    single = jax.jit(trainer.train)
+    for i in range(3):
+        _, alone = single(keys[i])
+        # batching can reorder float reductions; the trajectories must still agree closely
+        np.testing.assert_allclose(np.asarray(together["trial_return_sum"][i]), np.asarray(alone["trial_return_sum"]),
+                                   rtol=1e-4, atol=1e-3)
+        np.testing.assert_allclose(np.asarray(together["value_loss"][i]), np.asarray(alone["value_loss"]),
+                                   rtol=1e-3, atol=1e-5)
+
+
+def test_planted_nan_stops_run_and_previous_checkpoint_restores(tmp_path, monkeypatch):
+    original = Trainer.run_chunk
+
+    def poisoned(self, state):
+        state, metrics = original(self, state)
+        metrics["value_loss"] = jnp.where(state.update > 3 * self.config.chunk_updates, jnp.nan,
+                                          metrics["value_loss"])
+        return state, metrics
+
+    monkeypatch.setattr(Trainer, "run_chunk", poisoned)
+    with pytest.raises(RunError, match=r"non-finite loss or parameters in chunk 3 \(seed_0\).*checkpoint: chunk 3"):
+        run("tiny", TINY, 1, tmp_path / "r", progress=False)
+    monkeypatch.setattr(Trainer, "run_chunk", original)
+    ck = Checkpointer(tmp_path / "r" / "checkpoints")
+    assert ck.latest_step() == 3
+    ck.close()
+    state = restore_final(tmp_path / "r")
+    assert int(state.update[0]) == 3 * TINY.chunk_updates
+    assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(state.params))
+
+
+def test_learning_rate_sweep_crossed_with_seeds(tmp_path):
+    summary = run("tiny", TINY.replace(frames=2 * 2 * 8 * 60), 2, tmp_path / "s", lrs=[1e-3, 1e-4], progress=False)
+    assert set(summary["per_lr"]) == {"0.001", "0.0001"}
+    assert list(summary["return_per_member"]) == ["lr0.001_seed_0", "lr0.001_seed_1", "lr0.0001_seed_0",
+                                                  "lr0.0001_seed_1"]
+    _, returns, labels = read_metrics(tmp_path / "s")
+    assert returns.shape == (2, 4) and labels[0] == "lr0.001_seed_0"
+
+
+def test_resume_errors_are_one_line(tmp_path):
+    with pytest.raises(RunError, match="not a run directory"):
+        run("tiny", TINY, 1, tmp_path / "missing", resume=True, progress=False)
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "config.json").write_text(json.dumps({"experiment": "tiny", "seeds": 1, "lrs": [1e-3],
+                                                 **TINY.to_dict()}))
+    with pytest.raises(RunError, match="no checkpoint to resume"):
+        run("tiny", TINY, 1, out, resume=True, progress=False)
+    with pytest.raises(RunError, match="holds a run of experiment 'tiny', not 'other'"):
+        run("other", TINY, 1, out, progress=False)
+
+
+def test_corrupted_checkpoint_is_reported(tmp_path):
+    out = tmp_path / "r"
+    run("tiny", TINY.replace(frames=2 * 2 * 8 * 60), 1, out, progress=False)
+    for f in (out / "checkpoints" / "2").rglob("*"):
+        if f.is_file() and f.stat().st_size > 0:
+            f.write_bytes(b"garbage")
+    with pytest.raises(RunError, match="cannot be restored"):
+        run("tiny", TINY, 1, out, resume=True, progress=False)
+
+
+@pytest.mark.slow
+def test_ctrl_c_checkpoints_and_resumes(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "hyperjax.cli", "run", "grid_rl2", "--out", str(out), "--quiet",
+           "--set", "frames=40000", "num_envs=8", "num_steps=60", "updates_per_chunk=2", "checkpoint_every=100",
+           "gru_size=8", "num_minibatches=2"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=dict(os.environ, JAX_PLATFORMS="cpu"))
+    deadline = time.time() + 240
+    while time.time() < deadline and not (out / "metrics.csv").exists() or \
+            len((out / "metrics.csv").read_text().splitlines()) < 3:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=240)
+    assert proc.returncode == 130, err
+    assert "interrupted after chunk" in err and "--resume" in err
+    rows = len((out / "metrics.csv").read_text().splitlines()) - 1
+    ck = Checkpointer(out / "checkpoints")
+    assert ck.latest_step() == rows  # the chunk in flight finished, was logged and checkpointed
+    ck.close()
+    r = subprocess.run([sys.executable, "-m", "hyperjax.cli", "run", "grid_rl2", "--out", str(out), "--quiet",
+                        "--resume"], capture_output=True, text=True, timeout=400)
+    assert r.returncode == 0, r.stderr
+    frames, _, _ = read_metrics(out)
+    per_chunk = 2 * 8 * 60  # updates_per_chunk x num_envs x num_steps
+    assert list(frames) == [per_chunk * (i + 1) for i in range(len(frames))]  # no gap, no duplicate
+    assert frames[-1] == (40000 // 480) // 2 * per_chunk
