@@ -10,7 +10,7 @@ SET    ?=
 
 RUN_ARGS := --seeds $(SEEDS) $(if $(FRAMES),--frames $(FRAMES)) $(if $(OUT),--out $(OUT)) $(if $(SET),--set $(SET))
 
-.PHONY: help install run list test test-fast bench lint clean
+.PHONY: help install run list report test test-fast bench lint clean
 
 help:
 	@echo "make run [EXP=name] [SEEDS=n] [FRAMES=n] [OUT=dir] [SET=\"k=v ...\"]  train an experiment"
@@ -29,6 +29,11 @@ run: install
 
 list: install
 	@$(BIN)/hyperjax list
+
+RUNS ?= runs
+REPORT ?= results/report
+report: install
+	$(BIN)/hyperjax report $(RUNS) --out $(REPORT)
 
 test: install
 	$(BIN)/python -m pytest -q

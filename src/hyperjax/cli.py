@@ -49,6 +49,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="learning rates to sweep (vmapped, crossed with seeds), e.g. 3e-3,1e-3,3e-4")
     run.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    rep = sub.add_parser("report", help="tables and figures of finished runs beside the paper's")
+    rep.add_argument("runs", nargs="?", type=Path, default=Path("runs"), help="folder of run directories")
+    rep.add_argument("--out", type=Path, default=Path("results/report"))
     return parser
 
 
@@ -60,6 +63,17 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "list":
         for name, cfg in sorted(experiments.registry().items()):
             print(f"{name:28s} {cfg.description}")
+        return 0
+
+    if args.command == "report":
+        from hyperjax.report import report
+
+        try:
+            path = report(args.runs, args.out)
+        except FileNotFoundError as e:
+            print(f"hyperjax: error: {e}", file=sys.stderr)
+            return 2
+        print(f"wrote {path} and figures in {args.out}/")
         return 0
 
     try:

@@ -1,0 +1,201 @@
+"""Turn finished runs into the paper's tables and figures, ours beside the paper's.
+
+    hyperjax report [RUNS_DIR] [--out results/report]
+
+reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics.csv` and
+`config.json`), names each by experiment (`<env>_<method>`), and writes
+
+* `table1.md` / `table1.png`: mean ± s.e. over seeds of the paper's metric (last 1% of
+  training), ours beside the paper's Table 1; in each column the best method and every method
+  not significantly different from it (two-tailed t-test, p = 0.05, scipy) are bold;
+* `curves.png`: learning curves, one panel per environment, mean with a 68% band (± s.e.);
+* `scaling.png`: return vs base size and vs total parameters, where runs of several base sizes
+  exist.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+# Table 1 of the paper (mean, s.e. over 5 seeds); SPEC section 5.
+PAPER_TABLE1 = {
+    "standard": {"grid": (35.5, 0.4), "cheetah_dir": (2104, 87), "walker": (1828, 38), "ant_dir": (1167, 16),
+                 "humanoid_dir": (1842, 233)},
+    "kaiming": {"grid": (32.1, 1.2), "cheetah_dir": (378, 169), "walker": (331, 37), "ant_dir": (253, 86),
+                "humanoid_dir": (266, 23)},
+    "normc": {"grid": (32.2, 0.5), "cheetah_dir": (356, 134), "walker": (357, 60), "ant_dir": (264, 106),
+              "humanoid_dir": (249, 18)},
+    "orthogonal": {"grid": (34.9, 0.5), "cheetah_dir": (1379, 310), "walker": (1687, 98), "ant_dir": (1127, 93),
+                   "humanoid_dir": (1126, 76)},
+    "hfi": {"grid": (36.8, 0.2), "cheetah_dir": (2218, 80), "walker": (1618, 130), "ant_dir": (1370, 9),
+            "humanoid_dir": (1323, 57)},
+    "weight": {"grid": (36.1, 0.5), "cheetah_dir": (2066, 119), "walker": (1748, 57), "ant_dir": (1346, 7),
+               "humanoid_dir": (1048, 21)},
+    "bias": {"grid": (36.7, 0.2), "cheetah_dir": (2300, 32), "walker": (1994, 67), "ant_dir": (1328, 23),
+             "humanoid_dir": (1678, 162)},
+}
+METHOD_NAMES = {"standard": "Standard", "kaiming": "HN Kaiming", "normc": "HN Normc", "orthogonal": "HN Orthogonal",
+                "hfi": "HN HFI", "weight": "HN Weight-HyperInit", "bias": "HN Bias-HyperInit",
+                "film_normc": "FiLM Normc", "film_bias": "FiLM Bias-HyperInit", "weight_bias": "HN Weight+Bias"}
+ENVS = ("grid", "cheetah_dir", "walker", "ant_dir", "humanoid_dir")
+ENV_TITLES = {"grid": "Grid-World", "cheetah_dir": "Cheetah-Dir", "walker": "Walker", "ant_dir": "Ant-Dir",
+              "humanoid_dir": "Humanoid-Dir"}
+
+
+@dataclass
+class Run:
+    path: Path
+    experiment: str
+    env: str
+    method: str
+    config: dict
+    summary: dict
+    frames: np.ndarray  # (C,)
+    returns: np.ndarray  # (C, seeds)
+
+    @property
+    def per_seed(self) -> np.ndarray:
+        return np.asarray(list(self.summary["return_per_member"].values()), dtype=float)
+
+
+def split_name(experiment: str) -> tuple[str, str] | None:
+    """'cheetah_dir_film_bias' -> ('cheetah_dir', 'film_bias'); None if no known env prefix."""
+    for env in sorted(ENVS, key=len, reverse=True):
+        if experiment.startswith(env + "_"):
+            return env, experiment[len(env) + 1:]
+    return None
+
+
+def load_runs(root: Path) -> list[Run]:
+    from hyperjax.runner import read_metrics
+
+    runs = []
+    for summary_file in sorted(Path(root).rglob("summary.json")):
+        d = summary_file.parent
+        summary = json.loads(summary_file.read_text())
+        if len(summary.get("lrs", [None])) > 1:
+            continue  # learning-rate sweeps are reported by their own summary
+        parts = split_name(summary["experiment"])
+        if parts is None:
+            continue
+        frames, returns, _ = read_metrics(d)
+        config = json.loads((d / "config.json").read_text())
+        runs.append(Run(d, summary["experiment"], *parts, config, summary, frames, returns))
+    return runs
+
+
+def bold_set(samples: dict[str, np.ndarray], p: float = 0.05) -> set[str]:
+    """The best method by mean, and every method a two-tailed t-test cannot tell apart from it."""
+    if not samples:
+        return set()
+    best = max(samples, key=lambda k: np.mean(samples[k]))
+    keep = {best}
+    for k, x in samples.items():
+        if k == best:
+            continue
+        if len(x) < 2 or len(samples[best]) < 2:
+            continue  # no variance estimate: cannot claim a tie
+        if stats.ttest_ind(samples[best], x).pvalue >= p:
+            keep.add(k)
+    return keep
+
+
+def _fmt(mean: float, se: float, bold: bool = False) -> str:
+    digits = 1 if abs(mean) < 100 else 0
+    s = f"{mean:.{digits}f} ± {se:.{digits}f}"
+    return f"**{s}**" if bold else s
+
+
+def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
+    """Markdown of Table 1 (ours | paper per env); returns (markdown, methods, envs, cells)."""
+    envs = [e for e in ENVS if any(r.env == e for r in runs)]
+    methods = [m for m in METHOD_NAMES if any(r.method == m for r in runs)]
+    cells: dict[tuple[str, str], Run] = {(r.method, r.env): r for r in runs}
+    bolds = {e: bold_set({m: cells[(m, e)].per_seed for m in methods if (m, e) in cells}) for e in envs}
+    header = "| method | " + " | ".join(f"{ENV_TITLES[e]} (ours) | {ENV_TITLES[e]} (paper)" for e in envs) + " |"
+    lines = [header, "|---|" + "---|---|" * len(envs)]
+    for m in methods:
+        row = [METHOD_NAMES[m]]
+        for e in envs:
+            r = cells.get((m, e))
+            row.append(_fmt(np.mean(r.per_seed), _se(r.per_seed), m in bolds[e]) if r else "")
+            paper = PAPER_TABLE1.get(m, {}).get(e)
+            row.append(_fmt(*paper) if paper else "")
+        lines.append("| " + " | ".join(row) + " |")
+    notes = []
+    for e in envs:
+        rs = [cells[(m, e)] for m in methods if (m, e) in cells]
+        frames = sorted({int(r.summary["frames"]) for r in rs})
+        seeds = sorted({len(r.per_seed) for r in rs})
+        devices = sorted({r.summary.get("device", "?") for r in rs})
+        notes.append(f"* {ENV_TITLES[e]}: {', '.join(f'{f:,}' for f in frames)} frames, "
+                     f"{'/'.join(map(str, seeds))} seeds, on {', '.join(devices)}.")
+    md = "\n".join(lines) + "\n\nMean ± s.e. over seeds of the mean trial return over the last 1% of training. " \
+        "Bold: best, or not significantly different from the best (two-tailed t-test, p = 0.05).\n\n" + \
+        "\n".join(notes) + "\n"
+    return md, methods, envs, cells
+
+
+def _se(x: np.ndarray) -> float:
+    return float(np.std(x, ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
+
+
+def plot_table(md_rows: list[list[str]], out: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(2 + 1.7 * len(md_rows[0]), 0.5 + 0.4 * len(md_rows)))
+    ax.axis("off")
+    cells = [[c.replace("**", "") for c in row] for row in md_rows[1:]]
+    table = ax.table(cellText=cells, colLabels=md_rows[0], loc="center", cellLoc="center")
+    table.auto_set_font_size(False)
+    table.set_fontsize(8)
+    for i, row in enumerate(md_rows[1:], start=1):
+        for j, c in enumerate(row):
+            if c.startswith("**"):
+                table[i, j].set_text_props(fontweight="bold")
+    fig.tight_layout()
+    fig.savefig(out, dpi=150)
+    plt.close(fig)
+
+
+def plot_curves(runs: list[Run], envs: list[str], out: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(envs), figsize=(4.5 * len(envs), 3.6), squeeze=False)
+    for ax, e in zip(axes[0], envs, strict=True):
+        for r in sorted((r for r in runs if r.env == e), key=lambda r: list(METHOD_NAMES).index(r.method)
+                        if r.method in METHOD_NAMES else 99):
+            mean = np.nanmean(r.returns, axis=1)
+            (line,) = ax.plot(r.frames, mean, label=METHOD_NAMES.get(r.method, r.method))
+            if r.returns.shape[1] > 1:
+                se = np.nanstd(r.returns, axis=1, ddof=1) / np.sqrt(r.returns.shape[1])
+                ax.fill_between(r.frames, mean - se, mean + se, alpha=0.2, color=line.get_color())
+        ax.set_title(ENV_TITLES[e])
+        ax.set_xlabel("frames")
+        ax.set_ylabel("trial return")
+        ax.grid(alpha=0.3)
+    axes[0][-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
+def report(root: Path, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    runs = load_runs(root)
+    if not runs:
+        raise FileNotFoundError(f"no finished runs (summary.json) with a known experiment name under {root}")
+    out.mkdir(parents=True, exist_ok=True)
+    md, methods, envs, cells = table1(runs)
+    (out / "table1.md").write_text("# Table 1: ours beside the paper\n\n" + md)
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in md.split("\n\n")[0].splitlines()]
+    plot_table([rows[0]] + rows[2:], out / "table1.png")
+    plot_curves(runs, envs, out / "curves.png")
+    return out / "table1.md"

@@ -1,0 +1,61 @@
+"""The report: t-test bolding on numbers with a known answer, and the table from run directories."""
+
+import json
+
+import numpy as np
+
+from hyperjax.report import bold_set, report, split_name
+
+
+def test_bold_keeps_best_and_ties_drops_clear_losers():
+    samples = {
+        "best": np.array([36.9, 36.7, 36.8, 36.6, 37.0]),
+        "tie": np.array([36.5, 36.9, 36.4, 37.1, 36.6]),  # p ~ 0.5 against best
+        "worse": np.array([32.0, 32.4, 31.8, 32.2, 32.1]),  # p < 1e-8
+    }
+    assert bold_set(samples) == {"best", "tie"}
+
+
+def test_bold_threshold_is_two_tailed_p_005():
+    from scipy import stats
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(0, 1, 5)
+    for shift in np.linspace(0.2, 3.0, 15):
+        b = a - shift + rng.normal(0, 0.3, 5)
+        p = stats.ttest_ind(a, b).pvalue
+        expect = {"a", "b"} if p >= 0.05 else {"a"}
+        assert bold_set({"a": a, "b": b}) == expect
+
+
+def test_split_name():
+    assert split_name("cheetah_dir_film_bias") == ("cheetah_dir", "film_bias")
+    assert split_name("grid_bias") == ("grid", "bias")
+    assert split_name("grid_rl2") == ("grid", "rl2")
+    assert split_name("other") is None
+
+
+def fake_run(root, experiment, per_seed):
+    d = root / experiment
+    d.mkdir(parents=True)
+    frames = [1000, 2000]
+    cols = [f"return_seed_{i}" for i in range(len(per_seed))]
+    lines = ["chunk,frames,return_mean,return_se," + ",".join(cols)]
+    for c, f in enumerate(frames):
+        lines.append(f"{c},{f},0,0," + ",".join(str(x * (c + 1) / 2) for x in per_seed))
+    (d / "metrics.csv").write_text("\n".join(lines) + "\n")
+    (d / "config.json").write_text(json.dumps({"experiment": experiment}))
+    (d / "summary.json").write_text(json.dumps({
+        "experiment": experiment, "frames": 2000, "lrs": [1e-3], "device": "cpu:cpu",
+        "return_per_member": {f"seed_{i}": x for i, x in enumerate(per_seed)}}))
+
+
+def test_report_writes_table_beside_paper(tmp_path):
+    fake_run(tmp_path / "runs", "grid_bias", [36.9, 36.7, 36.8])
+    fake_run(tmp_path / "runs", "grid_kaiming", [30.0, 31.0, 29.5])
+    path = report(tmp_path / "runs", tmp_path / "out")
+    md = path.read_text()
+    assert "| HN Bias-HyperInit | **36.8 ± 0.1** | 36.7 ± 0.2 |" in md
+    assert "| HN Kaiming | 30.2 ± 0.4 | 32.1 ± 1.2 |" in md
+    assert (tmp_path / "out" / "curves.png").stat().st_size > 0
+    assert (tmp_path / "out" / "table1.png").stat().st_size > 0
