@@ -5,12 +5,12 @@
 
 from __future__ import annotations
 
-from hyperjax_experiments import grid
+from hyperjax_experiments import grid, grid_rl2, mujoco
 
 from hyperjax.config import Config
 
 EXPERIMENTS: dict[str, Config] = {}
-for _module in (grid,):
+for _module in (grid, grid_rl2, mujoco):
     for _name, _config in _module.EXPERIMENTS.items():
         if _name in EXPERIMENTS:
             raise ValueError(f"experiment {_name!r} defined twice")

@@ -1,0 +1,62 @@
+"""MuJoCo experiments (MJX): every Table 1 row on every MuJoCo column (SPEC sections 3-5).
+
+Names: `<env>_<method>` with env in cheetah_dir, walker, ant_dir, humanoid_dir and method in
+standard, kaiming, normc, orthogonal, hfi, weight, bias, film_normc, film_bias (VariBAD task
+encoder), plus `<env>_rl2_standard` and `<env>_rl2_bias`.
+
+Settings are VariBAD's per task (PPO epochs / minibatches / clip, entropy, gamma, GAE lambda,
+GRU, latent, decoder, KL weight) with the paper's changes: base size XL, learning rate 1e-4
+for hypernetworks and FiLM, 1e-3 for the standard model, GRU 256 as the paper's experiment
+sets, and the fork's budget of 7.5e7 frames. What differs from the reference: many parallel
+environments (2048 per seed, for the GPU) with a 100-step rollout per update instead of
+16 x 200-800; the recurrent state carries across rollouts, so trials of 400 steps span
+several updates. On a CPU, pass e.g. SET="num_envs=16" (slow, but it runs).
+"""
+
+from __future__ import annotations
+
+from hyperjax.config import Config
+
+MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=100, base_size="XL", gru_size=256,
+                encoder="varibad", checkpoint_every=10)
+
+TASKS = {
+    "cheetah_dir": MUJOCO.replace(env="cheetah_dir", ppo_epochs=2, num_minibatches=4, clip_eps=0.1,
+                                  entropy_coef=0.01, gamma=0.97, gae_lambda=0.9, latent_dim=5, decoder="reward",
+                                  kl_weight=0.1),
+    "walker": MUJOCO.replace(env="walker_params", ppo_epochs=2, num_minibatches=2, clip_eps=0.05,
+                             entropy_coef=0.01, gamma=0.97, gae_lambda=0.9, latent_dim=10, decoder="state",
+                             kl_weight=1.0),
+    "ant_dir": MUJOCO.replace(env="ant_dir", ppo_epochs=2, num_minibatches=1, clip_eps=0.1, entropy_coef=0.01,
+                              gamma=0.97, gae_lambda=0.9, latent_dim=5, decoder="reward", kl_weight=0.1),
+    "humanoid_dir": MUJOCO.replace(env="humanoid_dir", frames=100_000_000, ppo_epochs=4, num_minibatches=2,
+                                   clip_eps=0.1, entropy_coef=0.001, gamma=0.99, gae_lambda=0.9, latent_dim=10,
+                                   decoder="reward", kl_weight=0.1),
+}
+
+METHODS = {
+    "standard": dict(architecture="standard", init="normc", lr=1e-3),
+    "kaiming": dict(architecture="hypernetwork", init="kaiming", lr=1e-4),
+    "normc": dict(architecture="hypernetwork", init="normc", lr=1e-4),
+    "orthogonal": dict(architecture="hypernetwork", init="orthogonal", lr=1e-4),
+    "hfi": dict(architecture="hypernetwork", init="hfi", lr=1e-4),
+    "weight": dict(architecture="hypernetwork", init="weight", lr=1e-4),
+    "bias": dict(architecture="hypernetwork", init="bias", lr=1e-4),
+    "film_normc": dict(architecture="film", init="normc", lr=1e-4),
+    "film_bias": dict(architecture="film", init="bias", lr=1e-4),
+}
+TITLES = {"cheetah_dir": "Cheetah-Dir", "walker": "Walker (random params)", "ant_dir": "Ant-Dir",
+          "humanoid_dir": "Humanoid-Dir"}
+NAMES = {"standard": "standard policy", "kaiming": "HN, naive Kaiming", "normc": "HN, naive Normc",
+         "orthogonal": "HN, naive Orthogonal", "hfi": "HN, HFI", "weight": "HN, Weight-HyperInit",
+         "bias": "HN, Bias-HyperInit", "film_normc": "FiLM, Normc", "film_bias": "FiLM, Bias-HyperInit"}
+
+EXPERIMENTS: dict[str, Config] = {}
+for task, base in TASKS.items():
+    for method, settings in METHODS.items():
+        EXPERIMENTS[f"{task}_{method}"] = base.replace(
+            **settings, description=f"{TITLES[task]}: VariBAD + {NAMES[method]} (XL), {base.frames:.2g} frames")
+    for method in ("standard", "bias"):
+        EXPERIMENTS[f"{task}_rl2_{method}"] = base.replace(
+            **METHODS[method], encoder="rl2", gru_size=128,
+            description=f"{TITLES[task]}: RL2 (GRU 128) + {NAMES[method]} (XL), {base.frames:.2g} frames")
