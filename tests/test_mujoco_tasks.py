@@ -1,0 +1,470 @@
+"""The four MuJoCo task distributions (envs/mujoco/) against native MuJoCo and SPEC section 3.
+
+Physics: from states of a native-MuJoCo trajectory (random actions, contacts included), one env
+step of ours (MJX, float32) must reach the native (float64) next qpos/qvel. Tolerances: qpos
+1e-4 absolute, qvel 1e-3 absolute + 1e-4 relative (measured: <= 2e-6 / 1.2e-4). Exception,
+stated: at brax's ant/humanoid setting (Newton, 1 iteration, 4 line-search iterations) neither
+solver converges on steps where a foot touches down, and MJX's and MuJoCo's unconverged answers
+differ (measured up to ~1.6 in qvel for the ant, ~0.5 for the humanoid). So at that setting the
+tight check covers the steps without contact, and the same two tasks at a converged setting
+(4 iterations, 10 line-search iterations) are checked tightly on every step (measured <= 1e-5).
+Cheetah/walker use a line-search cap of 10 where brax uses 50: also checked against native
+MuJoCo at 50 (same physics).
+
+Rewards, observations, termination: a plain numpy implementation of SPEC section 3 / the VariBAD
+definitions, written here independently of envs/mujoco, evaluated on the native states.
+Tolerance |ours - ref| <= 1e-3 (1 + |ref|) per element (measured <= 7.5e-5 for the humanoid's
+376-d observation incl. contact forces, <= 2.3e-5 elsewhere; rewards <= 6e-6).
+
+CPU budget: one jitted step and reset per task (module-scoped), tiny batches, short rollouts.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import importlib.resources
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from hyperjax_envs import Trial, make
+from hyperjax_envs.mujoco import AntDirTask, CheetahDirTask, HumanoidDirTask, MjxState, WalkerParams
+from hyperjax_envs.mujoco.base import quiet_mujoco_compiler
+
+ASSETS = importlib.resources.files("brax") / "envs" / "assets"
+XML = {
+    "cheetah_dir": "half_cheetah.xml",
+    "walker_params": "walker2d.xml",
+    "ant_dir": "ant.xml",
+    "humanoid_dir": "humanoid.xml",
+}
+# what brax's backend='mjx' envs use (brax/envs/{half_cheetah,walker2d,ant,humanoid}.py + the XML <option>)
+BRAX = {"cheetah_dir": "halfcheetah", "walker_params": "walker2d", "ant_dir": "ant", "humanoid_dir": "humanoid"}
+NAMES = list(XML)
+
+
+# ----------------------------------------------------------------------------- native references
+
+
+def native_model(name: str, env, task=None, ls_iterations=None) -> mujoco.MjModel:
+    """The native model with the env's solver options set here, independently of envs/mujoco/base.py."""
+    with quiet_mujoco_compiler():  # (only keeps MUJOCO_LOG.TXT out of the cwd)
+        m = mujoco.MjModel.from_xml_path(str(ASSETS / XML[name]))
+    m.opt.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}[env.solver]
+    m.opt.iterations = env.iterations
+    m.opt.ls_iterations = env.ls_iterations if ls_iterations is None else ls_iterations
+    if not env.eulerdamp:
+        m.opt.disableflags = m.opt.disableflags | mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+    if name == "walker_params" and task is not None:
+        for field in ("body_mass", "body_inertia", "geom_friction", "dof_damping"):
+            getattr(m, field)[:] = np.asarray(getattr(task, field), np.float64)
+    return m
+
+
+def body(m, name):
+    return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+
+
+def mass_center(m, d):
+    return (m.body_mass[:, None] * d.xipos).sum(0) / m.body_mass.sum()
+
+
+def with_cfrc_ext(m, d):
+    """cfrc_ext of the data's last forward pass (MuJoCo 1.5 computed it inside mj_forward)."""
+    d = copy.copy(d)
+    mujoco.mj_rnePostConstraint(m, d)
+    return d
+
+
+def tracked_xy(name, m, d):
+    """The quantity whose displacement the reward measures, read from data as gym does."""
+    if name == "ant_dir":
+        return d.xpos[body(m, "torso")][:2].copy()
+    if name == "humanoid_dir":
+        return mass_center(m, d)[:2]
+    return np.zeros(0)
+
+
+def ref_obs(name, m, d):
+    if name == "cheetah_dir":  # VariBAD HalfCheetahEnv._get_obs
+        return np.concatenate([d.qpos[1:], d.qvel, d.xpos[body(m, "torso")]])
+    if name == "walker_params":  # gym walker: qpos[1] is the torso height (brax's XML dropped the ref)
+        k = copy.copy(d)
+        mujoco.mj_kinematics(m, k)
+        qpos = d.qpos.copy()
+        qpos[1] = k.xpos[body(m, "torso")][2]
+        return np.concatenate([qpos[1:], np.clip(d.qvel, -10, 10)])
+    if name == "ant_dir":
+        return np.concatenate([d.qpos[2:], d.qvel])
+    e = with_cfrc_ext(m, d)
+    return np.concatenate([d.qpos[2:], d.qvel, d.cinert.ravel(), d.cvel.ravel(), d.qfrc_actuator, e.cfrc_ext.ravel()])
+
+
+def ref_reward_done(name, m, d0, d1, a, task, frame_skip):
+    """SPEC section 3 reward and termination on native states (d0 before, d1 after the env step)."""
+    a = np.asarray(a, np.float64)
+    dt = m.opt.timestep * frame_skip
+    if name == "cheetah_dir":
+        return float(task.direction) * (d1.qpos[0] - d0.qpos[0]) / dt - 0.05 * np.sum(a**2), False
+    if name == "walker_params":
+        k = copy.copy(d1)
+        mujoco.mj_kinematics(m, k)
+        height, angle = k.xpos[body(m, "torso")][2], d1.qpos[2]
+        r = (d1.qpos[0] - d0.qpos[0]) / dt + 1.0 - 1e-3 * np.sum(a**2)
+        return r, not (0.8 < height < 2.0 and -1.0 < angle < 1.0)
+    if name == "ant_dir":
+        th = float(task.angle)
+        v = (tracked_xy(name, m, d1) - tracked_xy(name, m, d0)) / dt
+        contact = 0.5e-3 * np.sum(np.clip(with_cfrc_ext(m, d1).cfrc_ext, -1, 1) ** 2)
+        r = v @ np.array([np.cos(th), np.sin(th)]) - 0.5 * np.sum(a**2) - contact + 1.0
+        state = np.concatenate([d1.qpos, d1.qvel])
+        return r, not (np.isfinite(state).all() and 0.2 <= d1.qpos[2] <= 1.0)
+    th = float(task.angle)
+    disp = tracked_xy(name, m, d1) - tracked_xy(name, m, d0)
+    lin = 0.25 * np.array([np.cos(th), np.sin(th)]) @ disp / m.opt.timestep
+    impact = min(0.5e-6 * np.sum(with_cfrc_ext(m, d1).cfrc_ext ** 2), 10.0)
+    r = lin - 0.1 * np.sum(d1.ctrl**2) - impact + 5.0
+    return r, bool(d1.qpos[2] < 1.0 or d1.qpos[2] > 2.0)
+
+
+# ----------------------------------------------------------------------------- fixtures
+
+
+class Jitted:
+    def __init__(self, env):
+        self.env = env
+        self.step = jax.jit(env.step)
+        self.reset = jax.jit(env.reset)
+
+
+@pytest.fixture(scope="module")
+def jitted():
+    cache = {}
+
+    def get(name, **kwargs):
+        k = (name, tuple(sorted(kwargs.items())))
+        if k not in cache:
+            cache[k] = Jitted(make(name, **kwargs))
+        return cache[k]
+
+    return get
+
+
+def task_for(name, env, seed=3):
+    return env.sample_task(jax.random.PRNGKey(seed))
+
+
+def native_trajectory_check(name, J, n_steps, seed=0, native_ls_iterations=None):
+    """Run a native trajectory; at each step run ours from the same state and action. Yields per-step records."""
+    env = J.env
+    task = task_for(name, env)
+    m = native_model(name, env, task, native_ls_iterations)
+    d = mujoco.MjData(m)
+    state, _ = J.reset(jax.random.PRNGKey(seed), task)
+    d.qpos[:], d.qvel[:] = np.asarray(state.qpos), np.asarray(state.qvel)
+    mujoco.mj_forward(m, d)  # gym's set_state
+    rng = np.random.default_rng(seed)
+    lo, hi = m.actuator_ctrlrange.T
+    for _ in range(n_steps):
+        a = rng.uniform(-1, 1, m.nu).astype(np.float32)
+        ours = MjxState(
+            jnp.asarray(d.qpos, jnp.float32),
+            jnp.asarray(d.qvel, jnp.float32),
+            jnp.asarray(d.qacc_warmstart, jnp.float32),
+            jnp.asarray(tracked_xy(name, m, d), jnp.float32),
+            task,
+        )
+        new, obs, reward, terminated = J.step(jax.random.PRNGKey(0), ours, jnp.asarray(a))
+        d0 = copy.copy(d)
+        d.ctrl[:] = lo + (a.astype(np.float64) + 1.0) * 0.5 * (hi - lo)
+        contact = False
+        for _ in range(env.frame_skip):
+            mujoco.mj_step(m, d)
+            contact |= d.ncon > 0
+        yield dict(
+            m=m,
+            d0=d0,
+            d1=copy.copy(d),
+            a=a,
+            task=task,
+            new=new,
+            obs=obs,
+            reward=reward,
+            terminated=terminated,
+            contact=contact,
+        )
+
+
+def assert_physics(rec, qvel_atol=1e-3):
+    np.testing.assert_allclose(np.asarray(rec["new"].qpos), rec["d1"].qpos, rtol=0, atol=1e-4)
+    np.testing.assert_allclose(np.asarray(rec["new"].qvel), rec["d1"].qvel, rtol=1e-4, atol=qvel_atol)
+
+
+def assert_reward_obs(name, env, rec):
+    m, d0, d1 = rec["m"], rec["d0"], rec["d1"]
+    r, done = ref_reward_done(name, m, d0, d1, rec["a"], rec["task"], env.frame_skip)
+    o = ref_obs(name, m, d1)
+    assert rec["obs"].dtype == jnp.float32 and rec["obs"].shape == (env.obs_dim,)
+    assert rec["reward"].dtype == jnp.float32 and rec["reward"].shape == ()
+    np.testing.assert_allclose(float(rec["reward"]), r, rtol=1e-3, atol=1e-3)
+    assert bool(rec["terminated"]) == done
+    np.testing.assert_allclose(np.asarray(rec["obs"]), o, rtol=1e-3, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(rec["new"].track), tracked_xy(name, m, d1), rtol=0, atol=1e-4)
+
+
+# ----------------------------------------------------------------------------- tests
+
+
+@pytest.mark.filterwarnings("ignore:Brax System:UserWarning")
+@pytest.mark.parametrize("name", NAMES)
+def test_solver_settings_match_brax_mjx_env(name):
+    """Our physics settings equal brax's own backend='mjx' env of the same robot (benchmark at equal physics)."""
+    brax_envs = pytest.importorskip("brax.envs")
+    ours = make(name)
+    with quiet_mujoco_compiler():
+        b = brax_envs.get_environment(BRAX[name], backend="mjx")
+    m = ours.compiled.mx
+    assert int(b.sys.opt.solver) == int(m.opt.solver)
+    assert int(b.sys.opt.iterations) == m.opt.iterations
+    # the one deliberate difference: line-search cap 10 instead of brax's (MuJoCo's default) 50 for
+    # cheetah/walker, same physics (next test); the benchmark runs brax at our settings
+    assert m.opt.ls_iterations == (10 if name in ("cheetah_dir", "walker_params") else int(b.sys.opt.ls_iterations))
+    assert int(b.sys.opt.disableflags) == int(m.opt.disableflags)
+    assert float(b.sys.opt.timestep) == pytest.approx(float(m.opt.timestep))
+    assert b._n_frames == ours.frame_skip
+    assert ours.episode_length == 200 and ours.episodes_per_trial == 2
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_one_step_matches_native_mujoco(name, jitted):
+    J = jitted(name)
+    n = 16 if name == "humanoid_dir" else 10
+    records = list(native_trajectory_check(name, J, n)) + list(native_trajectory_check(name, J, n, seed=1))
+    assert any(r["contact"] for r in records), "the trajectory should exercise contacts"
+    checked = 0
+    for rec in records:
+        if J.env.iterations == 1 and rec["contact"]:
+            # unconverged 1-iteration solves differ between MJX and MuJoCo: only a sanity bound here
+            # (measured worst: qpos 3e-2, qvel 1.6 of max |qvel| 7.4)
+            assert np.abs(np.asarray(rec["new"].qpos) - rec["d1"].qpos).max() < 0.1
+            assert np.abs(np.asarray(rec["new"].qvel) - rec["d1"].qvel).max() < 0.3 * (1 + np.abs(rec["d1"].qvel).max())
+            continue
+        assert_physics(rec)
+        assert_reward_obs(name, J.env, rec)
+        checked += 1
+    assert checked >= n // 2
+
+
+@pytest.mark.parametrize("name", ["cheetah_dir", "walker_params"])
+def test_line_search_cap_keeps_brax_physics(name, jitted):
+    """Ours at ls_iterations=10 vs native MuJoCo at brax's ls_iterations=50: same next state (measured <= 1.2e-5)."""
+    J = jitted(name)
+    assert J.env.ls_iterations == 10
+    records = [r for seed in (0, 1) for r in native_trajectory_check(name, J, 10, seed, native_ls_iterations=50)]
+    assert sum(r["contact"] for r in records) >= 3
+    for rec in records:
+        assert_physics(rec)
+
+
+@pytest.mark.parametrize("name", ["ant_dir", "humanoid_dir"])
+def test_converged_solver_matches_native_on_contact_steps(name, jitted):
+    J = jitted(name, iterations=4, ls_iterations=10)
+    records = list(native_trajectory_check(name, J, 16 if name == "humanoid_dir" else 10))
+    assert sum(r["contact"] for r in records) >= 3
+    for rec in records:
+        assert_physics(rec)
+        assert_reward_obs(name, J.env, rec)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_reset_matches_native_forward(name, jitted):
+    """Reset observation and tracked position equal native mj_forward (+ rnePostConstraint) at the reset state."""
+    J = jitted(name)
+    env = J.env
+    for seed in range(3):
+        task = task_for(name, env, seed)
+        state, obs = J.reset(jax.random.PRNGKey(seed), task)
+        m = native_model(name, env, task)
+        d = mujoco.MjData(m)
+        d.qpos[:], d.qvel[:] = np.asarray(state.qpos), np.asarray(state.qvel)
+        mujoco.mj_forward(m, d)
+        np.testing.assert_allclose(np.asarray(obs), ref_obs(name, m, d), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(state.track), tracked_xy(name, m, d), atol=1e-6)
+        assert obs.dtype == jnp.float32 and state.qpos.dtype == jnp.float32
+        assert jax.tree.all(jax.tree.map(lambda x: x.dtype != jnp.float64, state))
+        # reset noise as gym: |qpos - qpos0| <= scale
+        assert np.abs(np.asarray(state.qpos) - m.qpos0).max() <= env.reset_noise_scale + 1e-6
+
+
+def test_cheetah_direction_flips_velocity_term(jitted):
+    J = jitted("cheetah_dir")
+    state, _ = J.reset(jax.random.PRNGKey(1), CheetahDirTask(jnp.float32(1.0)))
+    a = jnp.linspace(-0.8, 0.9, 6, dtype=jnp.float32)
+    for _ in range(3):  # get moving
+        state, *_ = J.step(jax.random.PRNGKey(0), state, a)
+    fwd = J.step(jax.random.PRNGKey(0), state._replace(task=CheetahDirTask(jnp.float32(1.0))), a)
+    bwd = J.step(jax.random.PRNGKey(0), state._replace(task=CheetahDirTask(jnp.float32(-1.0))), a)
+    np.testing.assert_array_equal(np.asarray(fwd[0].qpos), np.asarray(bwd[0].qpos))  # task does not touch physics
+    velocity = float(fwd[0].qpos[0] - state.qpos[0]) / J.env.dt
+    ctrl = 0.05 * float(jnp.sum(a * a))
+    assert abs(velocity) > 0.05
+    np.testing.assert_allclose(float(fwd[2]), velocity - ctrl, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(float(bwd[2]), -velocity - ctrl, rtol=1e-4, atol=1e-5)
+    tasks = jax.vmap(J.env.sample_task)(jax.random.split(jax.random.PRNGKey(0), 64)).direction
+    assert set(np.unique(np.asarray(tasks)).tolist()) == {-1.0, 1.0}
+
+
+@pytest.mark.parametrize("name", ["ant_dir", "humanoid_dir"])
+def test_direction_reward_follows_angle(name, jitted):
+    J = jitted(name)
+    env = J.env
+    Task = AntDirTask if name == "ant_dir" else HumanoidDirTask
+    state, _ = J.reset(jax.random.PRNGKey(2), Task(jnp.float32(0.0)))
+    a = jnp.asarray(np.random.default_rng(0).uniform(-1, 1, env.action_dim), jnp.float32)
+    for _ in range(2):
+        state, *_ = J.step(jax.random.PRNGKey(0), state, a)
+    state = state._replace(qvel=state.qvel.at[:2].set(jnp.array([0.6, -0.4])))  # move the root sideways
+    out = {
+        th: J.step(jax.random.PRNGKey(0), state._replace(task=Task(jnp.float32(th))), a) for th in (0.0, 1.0, -1.0, 2.5)
+    }
+    disp = np.asarray(out[0.0][0].track - state.track, np.float64)
+    scale = 1 / env.dt if name == "ant_dir" else 0.25 / env.compiled.timestep
+    base_r = float(out[0.0][2]) - scale * disp[0]  # everything but the direction term
+    for th, (new, _, r, _) in out.items():
+        np.testing.assert_array_equal(np.asarray(new.qpos), np.asarray(out[0.0][0].qpos))
+        expected = base_r + scale * disp @ np.array([np.cos(th), np.sin(th)])
+        np.testing.assert_allclose(float(r), expected, rtol=1e-4, atol=1e-3)
+    assert np.linalg.norm(disp) * scale > 0.2
+    angles = np.asarray(jax.vmap(env.sample_task)(jax.random.split(jax.random.PRNGKey(0), 256)).angle)
+    if name == "ant_dir":  # the reference's angle in {-1, +1} radians
+        assert set(np.unique(angles).tolist()) == {-1.0, 1.0}
+    else:
+        assert angles.min() >= 0 and angles.max() < 2 * np.pi
+        assert np.histogram(angles, bins=4, range=(0, 2 * np.pi))[0].min() > 40
+
+
+# Walker: random physical parameters in a vmapped batch, through the trial wrapper
+
+EP_LEN = 4
+
+
+@pytest.fixture(scope="module")
+def walker_rollout():
+    """B=3 walkers, episodes of EP_LEN steps, 2 per trial, 3 trials (+2 steps), random actions."""
+    env = WalkerParams(episode_length=EP_LEN)
+    trial = Trial(env)
+    B, T = 3, 3 * 2 * EP_LEN + 2
+
+    @jax.jit
+    def rollout(key):
+        k0, k1 = jax.random.split(key)
+        s, obs0 = jax.vmap(trial.reset)(jax.random.split(k0, B))
+
+        def body(s, k):
+            a = 0.3 * jax.random.uniform(k, (B, env.action_dim), minval=-1, maxval=1)
+            s2, ts = jax.vmap(trial.step)(s, a)
+            return s2, (s.task, s.env_state.task, ts)
+
+        return obs0, jax.lax.scan(body, s, jax.random.split(k1, T))
+
+    obs0, (last, (task_before, env_task_before, ts)) = rollout(jax.random.PRNGKey(0))
+    return env, trial, obs0, task_before, env_task_before, ts
+
+
+def test_walker_params_differ_across_batch_and_respect_bounds(walker_rollout):
+    env, trial, obs0, tasks, _, _ = walker_rollout
+    default = env.default_task()
+    spec = {"body_mass": 1.5, "body_inertia": 1.5, "geom_friction": 1.5, "dof_damping": 1.3}
+    for field, b in spec.items():
+        x = np.asarray(getattr(tasks, field))[0]  # (B, ...) at t=0
+        d0 = np.asarray(getattr(default, field))
+        nz = d0 != 0
+        ratio = x[:, nz] / d0[nz]
+        assert (ratio >= b**-3 * (1 - 1e-5)).all() and (ratio <= b**3 * (1 + 1e-5)).all(), field
+        u = np.log(ratio) / np.log(b)
+        assert u.min() < -1.5 and u.max() > 1.5, field  # spread over the log-uniform range
+        assert not np.allclose(x[0], x[1]) and not np.allclose(x[1], x[2]), field  # per-env draws
+        assert (x[:, ~nz] == 0).all()  # world body mass/inertia and dof 0-2 damping stay 0
+    assert obs0.shape == (3, env.obs_dim + 1)
+
+
+def test_walker_params_fixed_within_trial_and_resampled_across(walker_rollout):
+    env, trial, _, tasks, env_tasks, ts = walker_rollout
+    done = np.asarray(ts.done)  # (T, B)
+    ep_done = np.asarray(ts.episode_done)
+    mass = np.asarray(tasks.body_mass)  # (T, B, nbody): the task in force at each step
+    np.testing.assert_array_equal(mass, np.asarray(env_tasks.body_mass))  # env state carries the same task
+    T, B = done.shape
+    for b in range(B):
+        assert done[:, b].sum() >= 2
+        for t in range(1, T):
+            same = np.array_equal(mass[t, b], mass[t - 1, b])
+            assert same == (not done[t - 1, b]), (t, b)  # changes exactly after a trial boundary
+    # trial boundaries only at the end of the 2nd episode; the done flag is appended to the obs
+    for b in range(B):
+        ends = np.flatnonzero(ep_done[:, b])
+        assert done[ends, b].tolist() == [i % 2 == 1 for i in range(len(ends))]
+    flag = np.asarray(ts.obs)[..., -1]
+    np.testing.assert_array_equal(flag, (ep_done & ~done).astype(np.float32))
+    np.testing.assert_array_equal(np.asarray(ts.next_obs)[..., -1], ep_done.astype(np.float32))
+
+
+def test_walker_params_change_the_dynamics(jitted):
+    J = jitted("walker_params")
+    env = J.env
+    t1, t2 = env.sample_task(jax.random.PRNGKey(10)), env.sample_task(jax.random.PRNGKey(11))
+    state, _ = J.reset(jax.random.PRNGKey(0), t1)
+    a = jnp.full(6, 0.5, jnp.float32)
+    s1 = J.step(jax.random.PRNGKey(0), state, a)[0]
+    s2 = J.step(jax.random.PRNGKey(0), state._replace(task=t2), a)[0]
+    assert np.abs(np.asarray(s1.qvel - s2.qvel)).max() > 1e-3
+    # the model a step uses is the shared one with exactly the task's arrays
+    model = env.model(t2)
+    for field in ("body_mass", "body_inertia", "geom_friction", "dof_damping"):
+        np.testing.assert_array_equal(np.asarray(getattr(model, field)), np.asarray(getattr(t2, field)))
+
+
+@pytest.mark.parametrize(
+    "height,angle,terminated",
+    # leaning by -0.95 rad lets the torso go below 0.8 m with no foot on the floor (no contact forces)
+    [
+        (1.25, 0.0, False),
+        (0.78, -0.95, True),
+        (0.82, -0.95, False),
+        (2.1, 0.0, True),
+        (1.9, 0.0, False),
+        (1.25, 1.2, True),
+        (1.25, -1.2, True),
+        (1.25, 0.9, False),
+    ],
+)
+def test_walker_termination_rule(jitted, height, angle, terminated):
+    """Terminates unless 0.8 < height < 2.0 and |angle| < 1 (SPEC), height = torso z."""
+    J = jitted("walker_params")
+    env = J.env
+    state, _ = J.reset(jax.random.PRNGKey(0), env.default_task())
+    qpos = np.asarray(env.compiled.qpos0).copy()
+    qpos[1] = height - env.height_offset
+    qpos[2] = angle
+    state = state._replace(qpos=jnp.asarray(qpos), qvel=jnp.zeros_like(state.qvel))
+    _, obs, _, term = J.step(jax.random.PRNGKey(0), state, jnp.zeros(6, jnp.float32))
+    assert bool(term) == terminated
+    assert abs(float(obs[0]) - height) < 0.01  # obs[0] is the torso height, as in gym
+
+
+def test_registry_and_static_fields():
+    for name in NAMES:
+        env = make(name)
+        assert not env.discrete and env.episode_length == 200 and env.episodes_per_trial == 2
+        assert hash(env) == hash(make(name))  # hashable, static: closes over jit
+        assert dataclasses.is_dataclass(env)
+    assert (
+        make("cheetah_dir").obs_dim,
+        make("walker_params").obs_dim,
+        make("ant_dir").obs_dim,
+        make("humanoid_dir").obs_dim,
+    ) == (20, 17, 27, 376)
+    assert [make(n).action_dim for n in NAMES] == [6, 6, 8, 17]
