@@ -9,8 +9,27 @@ from hyperjax.config import Config
 GRID = Config(env="grid_world", frames=4_000_000, num_envs=32, num_steps=60, ppo_epochs=2, num_minibatches=4,
               clip_eps=0.05, entropy_coef=0.01, gamma=0.95, gae_lambda=0.95)
 
+# VariBAD's Grid-World VAE (SPEC section 4): GRU 64, latent 5, kl_weight 0.01, reward decoder, VAE Adam 1e-3,
+# 3 VAE steps of 25 trials per update. 64 envs x 60 steps per update (the reference: 16 x 60) keeps the 2-core
+# CPU busy; 60 steps = one whole 4 x 15-step trial per env per update.
+VARIBAD_GRID = GRID.replace(encoder="varibad", gru_size=64, latent_dim=5, kl_weight=0.01, decoder="reward",
+                            num_envs=64, num_steps=60)
+_ENVS = "Grid-World, 4e6 frames, 64 envs x 60 steps"
+
 EXPERIMENTS = {
     "grid_rl2": GRID.replace(
         encoder="rl2", architecture="standard", init="normc", base_size="XS", gru_size=32, num_envs=64, lr=1e-3,
         description="RL2 (GRU 32) + standard actor-critic (XS) on Grid-World, 4e6 frames"),
+    "grid_standard": VARIBAD_GRID.replace(
+        architecture="standard", init="normc", base_size="M", lr=1e-3,
+        description=f"VariBAD + standard actor-critic (M, lr 1e-3) on {_ENVS}"),
+    **{f"grid_{init}": VARIBAD_GRID.replace(
+        architecture="hypernetwork", init=init, base_size="XS", lr=1e-4,
+        description=f"VariBAD + hypernetwork (XS, lr 1e-4), {label}, on {_ENVS}")
+       for init, label in [("kaiming", "naive Kaiming"), ("normc", "naive Normc"), ("orthogonal", "naive Orthogonal"),
+                           ("hfi", "HFI"), ("weight", "Weight-HyperInit"), ("bias", "Bias-HyperInit")]},
+    **{f"grid_film_{init}": VARIBAD_GRID.replace(
+        architecture="film", init=init, base_size="XS", lr=1e-4,
+        description=f"VariBAD + FiLM (XS, lr 1e-4), {label}, on {_ENVS}")
+       for init, label in [("normc", "naive Normc"), ("bias", "Bias-HyperInit")]},
 }

@@ -1,9 +1,14 @@
 """The meta-RL agent: task encoder + actor-critic, as one flax module with plain-pytree params.
 
-Parameters: `{"params": {"encoder": ..., "policy": ...}}`. `__call__` is one time step for a
-batch of envs; `unroll` runs a whole rollout `(T, B, ...)`: inputs embedded at once, only the
-GRU cell inside `lax.scan` (hidden state reset at trial starts), then the policy on all
-`T * B` samples in one batch — for RL2's recurrent PPO update.
+Every encoder gives the policy a *latent* per step; `act(obs, latent)` is the actor-critic on it.
+
+* RL2 (`config.encoder == "rl2"`): params `{"params": {"encoder": ..., "policy": ...}}`; the latent is
+  the GRU state. `encode` folds one step `(a_{t-1}, r_{t-1}, s_t)` into it (reset at trial starts),
+  `__call__` = encode + act, and `unroll` runs a whole rollout `(T, B, ...)` for RL2's recurrent PPO
+  update: inputs embedded at once, only the GRU cell inside `lax.scan`, then the policy on all
+  `T * B` samples in one batch.
+* VariBAD: params `{"params": {"policy": ...}}` only. The recurrent VAE (`encoders/varibad.py`) has
+  its own parameters and optimiser; its latents enter `act` as constants.
 """
 
 from __future__ import annotations
@@ -28,26 +33,40 @@ class StepInput(NamedTuple):
     trial_start: jax.Array  # bool: s_t is the first state of a trial
 
 
+def latent_size(config: Config) -> int:
+    """Width of the latent the policy conditions on: RL2's GRU state, VariBAD's (mean, logvar)."""
+    return config.gru_size if config.encoder == "rl2" else 2 * config.latent_dim
+
+
 class Agent(nn.Module):
     config: Config
     action_dim: int
     discrete: bool
 
     def setup(self):
-        self.encoder = TransitionGRU(self.config.gru_size, self.config.embed_dim)
+        if self.config.encoder == "rl2":
+            self.encoder = TransitionGRU(self.config.gru_size, self.config.embed_dim)
         self.policy = ActorCritic(self.config, self.action_dim, self.discrete)
 
     def _embed(self, x: StepInput) -> jax.Array:
         return self.encoder.embed(encode_action(x.prev_action, self.action_dim, self.discrete), x.prev_reward, x.obs)
 
+    def act(self, obs: jax.Array, latent: jax.Array):
+        """`obs (..., S)`, `latent (..., latent_size)` -> (actor_out (..., A), value (...))."""
+        return self.policy(obs, latent)
+
+    def encode(self, h: jax.Array, x: StepInput) -> jax.Array:
+        """RL2, one step: `h (B, H)` -> h'."""
+        return self.encoder.step(reset_at_trial_start(h, x.trial_start), self._embed(x))
+
     def __call__(self, h: jax.Array, x: StepInput):
-        """One step: `h (B, H)` -> (h', actor_out (B, A), value (B,))."""
-        h = self.encoder.step(reset_at_trial_start(h, x.trial_start), self._embed(x))
-        actor_out, value = self.policy(x.obs, h)
+        """RL2, one step: `h (B, H)` -> (h', actor_out (B, A), value (B,))."""
+        h = self.encode(h, x)
+        actor_out, value = self.act(x.obs, h)
         return h, actor_out, value
 
     def unroll(self, h0: jax.Array, xs: StepInput):
-        """A rollout: `h0 (B, H)`, `xs` leading `(T, B)` -> (h_T, actor_out (T, B, A), value (T, B))."""
+        """RL2, a rollout: `h0 (B, H)`, `xs` leading `(T, B)` -> (h_T, actor_out (T, B, A), value (T, B))."""
         embedded = self._embed(xs)
 
         def gru(h, inp):
@@ -57,7 +76,7 @@ class Agent(nn.Module):
 
         h_T, hs = nn.scan(lambda mdl, h, inp: gru(h, inp), variable_broadcast="params", split_rngs={"params": False})(
             self, h0, (embedded, xs.trial_start))
-        actor_out, value = self.policy(xs.obs, hs)
+        actor_out, value = self.act(xs.obs, hs)
         return h_T, actor_out, value
 
 
@@ -66,7 +85,10 @@ def unroll(agent: Agent, params, h0: jax.Array, xs: StepInput):
 
 
 def init_params(agent: Agent, key: jax.Array, obs_dim: int):
+    obs = jnp.zeros((1, obs_dim))
+    if agent.config.encoder != "rl2":
+        return agent.init(key, obs, jnp.zeros((1, latent_size(agent.config))), method=Agent.act)
     h = jnp.zeros((1, agent.config.gru_size))
     prev_action = jnp.zeros((1,), jnp.int32) if agent.discrete else jnp.zeros((1, agent.action_dim))
-    x = StepInput(jnp.zeros((1, obs_dim)), prev_action, jnp.zeros((1,)), jnp.ones((1,), bool))
+    x = StepInput(obs, prev_action, jnp.zeros((1,)), jnp.ones((1,), bool))
     return agent.init(key, h, x)

@@ -48,6 +48,7 @@ class Config:
     vae_lr: float = 1e-3
     kl_weight: float = 0.01
     decoder: str = "reward"  # reward | state
+    reward_likelihood: str = "auto"  # auto | bernoulli | gaussian; auto: Bernoulli (Grid-World), Gaussian (MuJoCo)
     vae_updates: int = 3  # VAE gradient steps per policy update
     vae_buffer_trials: int = 1000  # trials kept in the on-device buffer
     vae_batch_trials: int = 25

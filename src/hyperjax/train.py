@@ -6,7 +6,11 @@
     state, metrics = trainer.train(key)            # the whole run: init + scan over chunks
 
 One update = rollout (lax.scan over `num_steps` vmapped env steps) -> GAE -> PPO epochs x
-recurrent minibatches (lax.scans). Everything a run needs lives in `TrainState`, a pytree,
+recurrent minibatches (lax.scans) [-> VariBAD: `vae_updates` VAE steps on its trial buffer].
+The encoder-specific parts are three small methods: `_encode` (the latent before acting),
+`_observe` (the encoder state after the env step) and `_policy_out` in the loss — RL2 re-unrolls
+its GRU there (the RL loss trains it); VariBAD uses the latents stored in the rollout, so no RL
+gradient reaches its encoder. Everything a run needs lives in `TrainState`, a pytree,
 so `jax.vmap` sweeps seeds (and learning rates: `init(key, lr)`), and checkpoints hold it
 whole. Metrics are summed per chunk, never kept per step: memory does not grow with training.
 """
@@ -21,8 +25,9 @@ import jax.numpy as jnp
 import optax
 from hyperjax_envs import Trial, TrialState, make
 
-from hyperjax.agent import Agent, StepInput, init_params, unroll
+from hyperjax.agent import Agent, StepInput, init_params, latent_size, unroll
 from hyperjax.config import Config
+from hyperjax.encoders import varibad
 from hyperjax.ppo import distributions as dist
 from hyperjax.ppo.gae import gae
 from hyperjax.ppo.loss import ppo_loss
@@ -37,7 +42,9 @@ class EnvCarry(NamedTuple):
     prev_action: jax.Array
     prev_reward: jax.Array
     trial_start: jax.Array  # bool
-    hidden: jax.Array  # encoder state before reset-masking, (E, H)
+    # (E, H) RL2: GRU state before reset-masking; VariBAD: GRU state of the posterior after the
+    # trial's transitions so far (zero at a trial start)
+    hidden: jax.Array
     discounted_return: jax.Array  # for reward normalisation
     trial_return: jax.Array  # return of the trial in progress
 
@@ -50,11 +57,14 @@ class TrainState(NamedTuple):
     env: EnvCarry
     key: jax.Array
     update: jax.Array  # () int32, updates done
+    latent_stats: RunningStats | None = None  # VariBAD: running stats of (mean, logvar) for the policy
+    vae: varibad.VAEState | None = None  # VariBAD: the VAE, its optimiser, its trial buffer
 
 
 class Transition(NamedTuple):
     x: StepInput  # what the agent saw (raw obs; normalised at use)
     hidden: jax.Array
+    latent: jax.Array  # what the encoder gave the policy (VariBAD: raw (mean, logvar), a constant)
     action: jax.Array
     log_prob: jax.Array
     value: jax.Array
@@ -63,7 +73,10 @@ class Transition(NamedTuple):
 
 
 # Metrics summed over a chunk; the host divides sums by counts.
-METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm")
+# VAE metrics are the per-trial ELBO sums (0 for RL2, and while the VAE buffer is empty).
+METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm", "vae_loss", "vae_reconstruction",
+               "vae_kl")
+VAE_METRIC_KEYS = ("vae_loss", "vae_reconstruction", "vae_kl")
 
 
 def make_optimizer(config: Config, lr) -> optax.GradientTransformation:
@@ -78,6 +91,7 @@ class Trainer:
     config: Config
     trial: Trial
     agent: Agent
+    vae: varibad.VAE | None = None  # VariBAD only
 
     # ------------------------------------------------------------------ init
     def init(self, key: jax.Array, lr=None) -> TrainState:
@@ -91,7 +105,12 @@ class Trainer:
         prev_action = jnp.zeros((E,), jnp.int32) if trial.discrete else jnp.zeros((E, trial.action_dim))
         env = EnvCarry(trial_state, obs, prev_action, jnp.zeros(E), jnp.ones(E, bool),
                        jnp.zeros((E, cfg.gru_size)), jnp.zeros(E), jnp.zeros(E))
-        return TrainState(params, opt_state, init_stats((trial.obs_dim,)), init_stats(), env, key, jnp.int32(0))
+        latent_stats = vae = None
+        if self.vae is not None:
+            latent_stats = init_stats((latent_size(cfg),))
+            vae = varibad.init_state(self.vae, jax.random.fold_in(k_params, 1), E, trial.max_trial_length)
+        return TrainState(params, opt_state, init_stats((trial.obs_dim,)), init_stats(), env, key, jnp.int32(0),
+                          latent_stats, vae)
 
     # --------------------------------------------------------------- rollout
     def _norm_obs(self, stats, obs):
@@ -100,19 +119,47 @@ class Trainer:
     def _policy_input(self, stats, x: StepInput) -> StepInput:
         return x._replace(obs=self._norm_obs(stats, x.obs))
 
+    def _policy_latent(self, state: TrainState, latent):
+        if self.vae is not None and self.config.normalise_latent:
+            return normalise(state.latent_stats, latent)
+        return latent
+
+    def _encode(self, state: TrainState, h, x: StepInput):
+        """The latent the policy acts on at step t -> (h, latent). `x` has normalised obs."""
+        if self.vae is None:  # RL2: fold (a_{t-1}, r_{t-1}, s_t) into the GRU; the latent is its state
+            h = self.agent.apply(state.params, h, x, method=Agent.encode)
+            return h, h
+        mean, logvar = self.vae.apply(state.vae.params, h, method=varibad.VAE.latent)  # q_t; prior at trial start
+        return h, jax.lax.stop_gradient(jnp.concatenate([mean, logvar], axis=-1))
+
+    def _observe(self, state: TrainState, h, action, reward, next_obs, done):
+        """The encoder state after transition t: VariBAD folds (a_t, r_t, s_{t+1}) in, zero where the trial ended."""
+        if self.vae is None:
+            return h
+        h = self.vae.apply(state.vae.params, h, action, reward, next_obs, method=varibad.VAE.step)
+        return jnp.where(done[:, None], 0.0, h)
+
+    def _act(self, state: TrainState, params, obs, latent):
+        return self.agent.apply(params, obs, self._policy_latent(state, latent), method=Agent.act)
+
     def _rollout(self, state: TrainState):
         cfg, trial = self.config, self.trial
         log_std = state.params["params"]["policy"].get("log_std") if not trial.discrete else None
 
         def env_step(carry, key):
-            env: EnvCarry = carry
+            env, vae = carry
             x = StepInput(env.obs, env.prev_action, env.prev_reward, env.trial_start)
-            h, actor_out, value = self.agent.apply(state.params, env.hidden, self._policy_input(state.obs_stats, x))
+            x_policy = self._policy_input(state.obs_stats, x)
+            h, latent = self._encode(state, env.hidden, x_policy)
+            actor_out, value = self._act(state, state.params, x_policy.obs, latent)
             action = dist.sample(key, actor_out, log_std, trial.discrete)
             logp = dist.log_prob(actor_out, log_std, action, trial.discrete)
             env_action = action if trial.discrete else jnp.clip(action, -1.0, 1.0)
             trial_state, ts = jax.vmap(trial.step)(env.trial_state, env_action)
             done = ts.done
+            h = self._observe(state, h, env_action, ts.reward, ts.next_obs, done)
+            if vae is not None:
+                vae = varibad.record(vae, env.obs, env_action, ts.reward, ts.next_obs, done)
             zero_if_done = lambda v: jnp.where(done.reshape(done.shape + (1,) * (v.ndim - 1)), jnp.zeros_like(v), v)
             new_env = EnvCarry(
                 trial_state=trial_state,
@@ -124,22 +171,34 @@ class Trainer:
                 discounted_return=env.discounted_return * cfg.gamma * (1.0 - done) + ts.reward,
                 trial_return=zero_if_done(env.trial_return + ts.reward),
             )
-            transition = Transition(x, env.hidden, action, logp, value, ts.reward, done)
+            transition = Transition(x, env.hidden, latent, action, logp, value, ts.reward, done)
             stats = (env.trial_return + ts.reward, done, new_env.discounted_return)
-            return new_env, (transition, stats)
+            return (new_env, vae), (transition, stats)
 
         keys = jax.random.split(state.key, cfg.num_steps + 1)
-        env, (traj, (trial_returns, dones, disc_returns)) = jax.lax.scan(env_step, state.env, keys[1:])
-        x_last = StepInput(env.obs, env.prev_action, env.prev_reward, env.trial_start)
-        _, _, last_value = self.agent.apply(state.params, env.hidden, self._policy_input(state.obs_stats, x_last))
+        (env, vae), (traj, (trial_returns, dones, disc_returns)) = jax.lax.scan(env_step, (state.env, state.vae),
+                                                                                keys[1:])
+        x_last = self._policy_input(state.obs_stats, StepInput(env.obs, env.prev_action, env.prev_reward,
+                                                               env.trial_start))
+        _, latent_last = self._encode(state, env.hidden, x_last)
+        _, last_value = self._act(state, state.params, x_last.obs, latent_last)
         done_f = dones.astype(jnp.float32)
         episode_stats = {"trial_return_sum": jnp.sum(trial_returns * done_f), "trials": jnp.sum(done_f)}
-        return state._replace(env=env, key=keys[0]), traj, last_value, disc_returns, episode_stats
+        return state._replace(env=env, key=keys[0], vae=vae), traj, last_value, disc_returns, episode_stats
 
     # ---------------------------------------------------------------- update
-    def _loss(self, params, obs_stats, mb: Transition, advantages, returns):
+    def _policy_out(self, params, state: TrainState, mb: Transition):
+        """(actor_out, value) of minibatch `mb (T, B, ...)` under `params`, as the PPO loss needs them."""
+        x = self._policy_input(state.obs_stats, mb.x)
+        if self.vae is None:  # RL2: re-unroll the GRU from the rollout's hidden state, through the RL loss
+            _, actor_out, value = unroll(self.agent, params, mb.hidden[0], x)
+            return actor_out, value
+        return self._act(state, params, x.obs, mb.latent)  # VariBAD: the rollout's latents
+
+    def _loss(self, params, state: TrainState, mb: Transition, advantages, returns):
+        """PPO loss of minibatch `mb`; `state` supplies the rollout's normalisation statistics."""
         cfg, trial = self.config, self.trial
-        _, actor_out, value = unroll(self.agent, params, mb.hidden[0], self._policy_input(obs_stats, mb.x))
+        actor_out, value = self._policy_out(params, state, mb)
         log_std = params["params"]["policy"].get("log_std") if not trial.discrete else None
         new_logp = dist.log_prob(actor_out, log_std, mb.action, trial.discrete)
         ent = dist.entropy(actor_out, log_std, trial.discrete)
@@ -162,7 +221,7 @@ class Trainer:
             params, opt_state = carry
             take = lambda v: jnp.take(v, idx, axis=1)  # split envs, keep time order
             mb = jax.tree.map(take, traj)
-            (_, parts), grads = grad_fn(params, state.obs_stats, mb, take(advantages), take(returns))
+            (_, parts), grads = grad_fn(params, state, mb, take(advantages), take(returns))
             updates, opt_state = optimizer.update(grads, opt_state, params)
             params = optax.apply_updates(params, updates)
             parts = dict(parts, grad_norm=optax.tree.norm(grads))
@@ -177,9 +236,15 @@ class Trainer:
                                                   jax.random.split(k_epochs, cfg.ppo_epochs))
         obs_stats = update_stats(state.obs_stats, traj.x.obs.reshape(-1, traj.x.obs.shape[-1])) \
             if cfg.normalise_obs else state.obs_stats
+        latent_stats, vae, vae_metrics = state.latent_stats, state.vae, {k: jnp.float32(0) for k in VAE_METRIC_KEYS}
+        if self.vae is not None:
+            if cfg.normalise_latent:
+                latent_stats = update_stats(latent_stats, traj.latent.reshape(-1, traj.latent.shape[-1]))
+            key, k_vae = jax.random.split(key)
+            vae, vae_metrics = varibad.train_steps(self.vae, vae, k_vae)
         state = state._replace(params=params, opt_state=opt_state, obs_stats=obs_stats, return_stats=return_stats,
-                               key=key, update=state.update + 1)
-        metrics = {k: v.mean() for k, v in parts.items()} | episode_stats
+                               key=key, update=state.update + 1, latent_stats=latent_stats, vae=vae)
+        metrics = {k: v.mean() for k, v in parts.items()} | vae_metrics | episode_stats
         return state, metrics
 
     # ----------------------------------------------------------------- chunk
@@ -203,4 +268,9 @@ def make_trial(config: Config) -> Trial:
 def make_train(config: Config) -> Trainer:
     config = config.validate()
     trial = make_trial(config)
-    return Trainer(config, trial, Agent(config, trial.action_dim, trial.discrete))
+    vae = None
+    if config.encoder == "varibad":
+        varibad.check_config(config, config.num_envs)
+        varibad.reward_likelihood(config, trial.discrete)  # validates the name
+        vae = varibad.VAE(config, trial.obs_dim, trial.action_dim, trial.discrete)
+    return Trainer(config, trial, Agent(config, trial.action_dim, trial.discrete), vae)

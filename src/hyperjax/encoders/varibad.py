@@ -1,0 +1,345 @@
+"""VariBAD's task encoder: a recurrent VAE over the transitions of a trial (Zintgraf et al., 2020).
+
+    encoder  h_0 = 0 at every trial start;  h_{t+1} = GRU(h_t, [relu(W_a a_t), relu(W_r r_t), relu(W_s s_{t+1})])
+             q_t(m) = N(mean(h_t), diag(exp(logvar(h_t))))     two linear heads; q_0 = heads(0) is the prior
+    decoder  "reward", discrete actions (Grid-World): p(r_j | m, s_{j+1}), Bernoulli over 1[r_j > 0]
+                 (the reference's `rew_pred_type="bernoulli"` with target `reward == 1`; its multi-head
+                 decoder has one logit per cell, here the cell s_{j+1} is an input instead)
+             "reward", continuous actions (MuJoCo): p(r_j | m, s_{j+1}, s_j, a_j), Gaussian with unit
+                 variance: squared error (the reference's "deterministic", input_prev_state and
+                 input_action on)
+             "state" (Walker): p(s_{j+1} | m, s_j, a_j), Gaussian, unit variance: squared error averaged
+                 over state dimensions (the reference's "deterministic" state decoder)
+             Each input is embedded (Linear -> ReLU, `embed_dim`), then a ReLU MLP (`DECODER_LAYERS`).
+             `config.reward_likelihood` overrides the per-env choice ("auto").
+    ELBO     for every t = 0..L (L transitions in the trial), one reparameterised sample m_t ~ q_t decodes
+             all L transitions of the trial:
+                 loss = sum_t sum_j NLL(x_j | m_t) + kl_weight * sum_t KL(q_t || q_{t-1}),  q_{-1} = N(0, I)
+             summed over the trial and averaged over trials, as the reference (no subsampling).
+
+The VAE trains on its own: its parameters and Adam state (`vae_lr`) live in `VAEState`, apart from the
+policy's, and it sees raw (unnormalised) states and rewards; s_{t+1} is the state the transition
+reached (`TimeStep.next_obs`, before any episode reset) and a_t the action the env received. The
+policy gets (mean, logvar) of q_t as a constant (`stop_gradient` in the rollout; PPO uses the latents
+stored during the rollout).
+
+Data. Every env records its trial in progress, `(E, L_max)` with `L_max = max_trial_length`, one step at
+a time at its position in the trial; when the trial ends the whole trial (with its `valid` mask) is
+committed to a ring buffer of `vae_buffer_trials` trials, from which each VAE step samples
+`vae_batch_trials` uniformly. Trials may straddle rollouts and have any length (MuJoCo terminations end
+episodes early), and nothing depends on `num_steps`: a trial enters the buffer only once complete.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import linen as nn
+
+from hyperjax.config import Config, ConfigError
+from hyperjax.encoders.rl2 import TransitionGRU, encode_action
+
+# hidden widths of the decoder MLP, from the reference's Grid-World and MuJoCo configs
+DECODER_LAYERS = {True: (32, 32), False: (64, 32)}  # keyed by `discrete`
+
+
+# --- the model -------------------------------------------------------------------------------
+
+
+class Encoder(nn.Module):
+    """GRU over embedded (a_t, r_t, s_{t+1}) and the heads of q(m | h)."""
+
+    hidden_size: int
+    embed_dim: int
+    latent_dim: int
+
+    def setup(self):
+        self.core = TransitionGRU(self.hidden_size, self.embed_dim)
+        self.mean = nn.Dense(self.latent_dim)
+        self.logvar = nn.Dense(self.latent_dim)
+
+    def heads(self, h: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """`h (..., H)` -> mean, logvar `(..., latent_dim)`."""
+        return self.mean(h), self.logvar(h)
+
+    def __call__(self, h, action, reward, next_obs):
+        return self.core(h, action, reward, next_obs)
+
+
+def _embed(x: jax.Array, width: int, name: str) -> jax.Array:
+    return nn.relu(nn.Dense(width, name=name)(x))
+
+
+def _mlp(parts: dict[str, jax.Array], layers, out: int) -> jax.Array:
+    """ReLU MLP over the concatenation of `parts`, broadcast over their leading axes.
+
+    The first layer is one kernel per part (`hidden_0_<part>`; the bias sits on the first part),
+    which is a Dense layer over the concatenation, but computed before broadcasting: decoding
+    (L + 1) latents x L transitions embeds each latent and each transition once."""
+    x = nn.relu(sum(nn.Dense(layers[0], use_bias=i == 0, name=f"hidden_0_{name}")(p)
+                    for i, (name, p) in enumerate(parts.items())))
+    for i, w in enumerate(layers[1:], start=1):
+        x = nn.relu(nn.Dense(w, name=f"hidden_{i}")(x))
+    return nn.Dense(out, name="out")(x)
+
+
+class RewardDecoder(nn.Module):
+    """p(r_j | m, s_{j+1}) (or also s_j, a_j): one output per (m, transition), `(...)`."""
+
+    layers: tuple[int, ...]
+    embed_dim: int
+    condition_on_transition: bool  # also s_j and a_j (MuJoCo)
+
+    @nn.compact
+    def __call__(self, m, obs, action, next_obs):
+        state_embed = nn.Dense(self.embed_dim, name="state_embed")  # shared by s_j and s_{j+1}
+        parts = {"latent": m, "next_state": nn.relu(state_embed(next_obs))}
+        if self.condition_on_transition:
+            parts |= {"state": nn.relu(state_embed(obs)), "action": _embed(action, self.embed_dim, "action_embed")}
+        return _mlp(parts, self.layers, 1)[..., 0]
+
+
+class StateDecoder(nn.Module):
+    """p(s_{j+1} | m, s_j, a_j): the predicted mean of s_{j+1}, `(..., S)`."""
+
+    layers: tuple[int, ...]
+    embed_dim: int
+    obs_dim: int
+
+    @nn.compact
+    def __call__(self, m, obs, action, next_obs):
+        del next_obs
+        parts = {"latent": m, "state": _embed(obs, self.embed_dim, "state_embed"),
+                 "action": _embed(action, self.embed_dim, "action_embed")}
+        return _mlp(parts, self.layers, self.obs_dim)
+
+
+def reward_likelihood(config: Config, discrete: bool) -> str:
+    """The reward decoder's likelihood, bernoulli or gaussian; `config.reward_likelihood="auto"` takes the
+    reference's per-env choice (Bernoulli for discrete-action Grid-World, Gaussian for MuJoCo)."""
+    name = config.reward_likelihood
+    if name == "auto":
+        return "bernoulli" if discrete else "gaussian"
+    if name not in ("bernoulli", "gaussian"):
+        raise ConfigError(f"invalid value for reward_likelihood={name!r}: choose auto, bernoulli or gaussian")
+    return name
+
+
+class VAE(nn.Module):
+    """The encoder and the decoder; params `{"params": {"encoder": ..., "decoder": ...}}`."""
+
+    config: Config
+    obs_dim: int
+    action_dim: int
+    discrete: bool
+
+    def setup(self):
+        cfg = self.config
+        self.encoder = Encoder(cfg.gru_size, cfg.embed_dim, cfg.latent_dim)
+        layers = DECODER_LAYERS[self.discrete]
+        if cfg.decoder == "reward":
+            self.decoder = RewardDecoder(layers, cfg.embed_dim, condition_on_transition=not self.discrete)
+        else:
+            self.decoder = StateDecoder(layers, cfg.embed_dim, self.obs_dim)
+
+    def _action(self, action):
+        return encode_action(action, self.action_dim, self.discrete)
+
+    def latent(self, h: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """q_t from the GRU state: `h (B, H)` -> mean, logvar `(B, latent_dim)`."""
+        return self.encoder.heads(h)
+
+    def step(self, h, action, reward, next_obs) -> jax.Array:
+        """Fold one transition `(a_t, r_t, s_{t+1})` (batch `(B, ...)`) into `h (B, H)`."""
+        return self.encoder(h, self._action(action), reward, next_obs)
+
+    def posteriors(self, action, reward, next_obs):
+        """q_0..q_L for trials `(L, B, ...)` from a zero hidden state -> mean, logvar `(L + 1, B, latent_dim)`.
+
+        Index t is the posterior after t transitions; t = 0 is the prior."""
+        embedded = self.encoder.core.embed(self._action(action), reward, next_obs)
+        h0 = jnp.zeros((embedded.shape[1], self.config.gru_size))
+
+        def gru(mdl, h, e):
+            h = mdl.encoder.core.step(h, e)
+            return h, h
+
+        _, hs = nn.scan(gru, variable_broadcast="params", split_rngs={"params": False})(self, h0, embedded)
+        return self.encoder.heads(jnp.concatenate([h0[None], hs], axis=0))
+
+    def decode(self, m, obs, action, next_obs):
+        """The decoder's output for latents `m` and transitions, broadcast over leading axes."""
+        return self.decoder(m, obs, self._action(action), next_obs)
+
+    def __call__(self, h, action, reward, next_obs):  # for init: touches every parameter
+        h = self.step(h, action, reward, next_obs)
+        mean, _ = self.latent(h)
+        return self.decode(mean, next_obs, action, next_obs)
+
+
+# --- the ELBO --------------------------------------------------------------------------------
+
+
+def gaussian_kl(mean, logvar, mean_p, logvar_p) -> jax.Array:
+    """KL(N(mean, diag e^logvar) || N(mean_p, diag e^logvar_p)), summed over the last axis."""
+    return 0.5 * jnp.sum(logvar_p - logvar - 1.0 + jnp.exp(logvar - logvar_p)
+                         + (mean - mean_p) ** 2 * jnp.exp(-logvar_p), axis=-1)
+
+
+def kl_terms(mean, logvar) -> jax.Array:
+    """KL(q_t || q_{t-1}) for t = 0..L with q_{-1} = N(0, I): `(L + 1, B, D)` -> `(L + 1, B)`."""
+    prev_mean = jnp.concatenate([jnp.zeros_like(mean[:1]), mean[:-1]], axis=0)
+    prev_logvar = jnp.concatenate([jnp.zeros_like(logvar[:1]), logvar[:-1]], axis=0)
+    return gaussian_kl(mean, logvar, prev_mean, prev_logvar)
+
+
+def nll(config: Config, discrete: bool, prediction, reward, next_obs) -> jax.Array:
+    """Negative log-likelihood (up to constants) of each decoded transition, `(...)`."""
+    if config.decoder == "state":
+        return jnp.mean((prediction - next_obs) ** 2, axis=-1)
+    if reward_likelihood(config, discrete) == "bernoulli":
+        target = (reward > 0).astype(prediction.dtype)
+        return jax.nn.softplus(prediction) - target * prediction  # binary cross-entropy on logits
+    return (prediction - reward) ** 2
+
+
+class TrialRecord(NamedTuple):
+    """Trials, `(..., L_max, ...)`: the t-th transition (s_t, a_t, r_t, s_{t+1}) of each."""
+
+    obs: jax.Array  # (..., L, S) s_t, raw
+    action: jax.Array  # (..., L) int32 or (..., L, A): the action the env received
+    reward: jax.Array  # (..., L) raw r_t
+    next_obs: jax.Array  # (..., L, S) the state s_{t+1} the transition reached (before any reset)
+    valid: jax.Array  # (..., L) bool: t < trial length
+
+
+def elbo_terms(vae: VAE, params, batch: TrialRecord, eps: jax.Array):
+    """Per-trial reconstruction and KL sums for a batch `(B, L, ...)` and noise `eps (L + 1, B, D)`.
+
+    Returns (reconstruction (B,), kl (B,)): reconstruction = sum over t <= length, j < length of
+    NLL(x_j | m_t) with m_t = mean_t + exp(logvar_t / 2) eps_t; kl = sum over t <= length of KL terms."""
+    cfg = vae.config
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), batch)  # time-major (L, B, ...)
+    mean, logvar = vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)
+    m = mean + jnp.exp(0.5 * logvar) * eps  # (L + 1, B, D)
+    decoded = jax.tree.map(lambda x: x[None], seq)  # decode axis j after the ELBO axis t
+    prediction = vae.apply(params, m[:, None], decoded.obs, decoded.action, decoded.next_obs, method=VAE.decode)
+    per_pair = nll(cfg, vae.discrete, prediction, decoded.reward, decoded.next_obs)  # (L + 1, L, B)
+    valid = seq.valid.astype(per_pair.dtype)  # (L, B)
+    elbo_valid = jnp.concatenate([jnp.ones_like(valid[:1]), valid], axis=0)  # t <= length
+    reconstruction = jnp.einsum("tjb,tb,jb->b", per_pair, elbo_valid, valid)
+    kl = jnp.sum(kl_terms(mean, logvar) * elbo_valid, axis=0)
+    return reconstruction, kl
+
+
+def elbo_loss(vae: VAE, params, batch: TrialRecord, key: jax.Array):
+    """The negative ELBO averaged over trials, and its parts."""
+    B, L = batch.reward.shape[:2]
+    eps = jax.random.normal(key, (L + 1, B, vae.config.latent_dim))
+    reconstruction, kl = elbo_terms(vae, params, batch, eps)
+    loss = jnp.mean(reconstruction + vae.config.kl_weight * kl)
+    return loss, {"vae_loss": loss, "vae_reconstruction": reconstruction.mean(), "vae_kl": kl.mean()}
+
+
+# --- trial buffer ----------------------------------------------------------------------------
+
+
+class TrialBuffer(NamedTuple):
+    trials: TrialRecord  # (N, L, ...)
+    next_slot: jax.Array  # () int32
+    size: jax.Array  # () int32, filled slots (<= N)
+
+
+class VAEState(NamedTuple):
+    params: Any
+    opt_state: Any
+    buffer: TrialBuffer
+    recording: TrialRecord  # (E, L, ...) each env's trial in progress
+    position: jax.Array  # (E,) int32, index of the next transition within the env's trial
+
+
+def empty_trials(n: int, length: int, obs_dim: int, action_dim: int, discrete: bool) -> TrialRecord:
+    action = jnp.zeros((n, length), jnp.int32) if discrete else jnp.zeros((n, length, action_dim))
+    return TrialRecord(jnp.zeros((n, length, obs_dim)), action, jnp.zeros((n, length)),
+                       jnp.zeros((n, length, obs_dim)), jnp.zeros((n, length), bool))
+
+
+def record(state: VAEState, obs, action, reward, next_obs, done) -> VAEState:
+    """Write one step of every env `(E, ...)` into its trial; commit trials that ended (`done (E,)`)."""
+    E = done.shape[0]
+    env, t = jnp.arange(E), state.position
+    step = TrialRecord(obs, action, reward, next_obs, jnp.ones(E, bool))
+    recording = jax.tree.map(lambda r, x: r.at[env, t].set(x), state.recording, step)
+
+    buffer = state.buffer
+    N = buffer.trials.reward.shape[0]
+    slot = (buffer.next_slot + jnp.cumsum(done) - 1) % N
+    slot = jnp.where(done, slot, N)  # out of range: dropped
+    trials = jax.tree.map(lambda b, r: b.at[slot].set(r, mode="drop"), buffer.trials, recording)
+    n_done = jnp.sum(done, dtype=jnp.int32)
+    buffer = TrialBuffer(trials, (buffer.next_slot + n_done) % N, jnp.minimum(buffer.size + n_done, N))
+
+    recording = recording._replace(valid=recording.valid & ~done[:, None])
+    return state._replace(buffer=buffer, recording=recording, position=jnp.where(done, 0, t + 1))
+
+
+def sample_trials(buffer: TrialBuffer, key: jax.Array, n: int) -> TrialRecord:
+    idx = jax.random.randint(key, (n,), 0, jnp.maximum(buffer.size, 1))
+    return jax.tree.map(lambda x: x[idx], buffer.trials)
+
+
+# --- training --------------------------------------------------------------------------------
+
+
+def make_optimizer(config: Config) -> optax.GradientTransformation:
+    return optax.adam(config.vae_lr)
+
+
+def check_config(config: Config, num_envs: int) -> None:
+    if config.vae_buffer_trials < num_envs:
+        raise ConfigError(f"invalid value for vae_buffer_trials={config.vae_buffer_trials}: must be at least "
+                          f"num_envs={num_envs} (every env may finish a trial on the same step)")
+    if config.vae_batch_trials <= 0:
+        raise ConfigError(f"invalid value for vae_batch_trials={config.vae_batch_trials}: must be positive")
+    if config.vae_updates < 0:
+        raise ConfigError(f"invalid value for vae_updates={config.vae_updates}: must be 0 or more")
+
+
+def init_state(vae: VAE, key: jax.Array, num_envs: int, max_trial_length: int) -> VAEState:
+    cfg = vae.config
+    one = empty_trials(1, 1, vae.obs_dim, vae.action_dim, vae.discrete)
+    params = vae.init(key, jnp.zeros((1, cfg.gru_size)), one.action[:, 0], one.reward[:, 0], one.next_obs[:, 0])
+    args = (max_trial_length, vae.obs_dim, vae.action_dim, vae.discrete)
+    buffer = TrialBuffer(empty_trials(cfg.vae_buffer_trials, *args), jnp.int32(0), jnp.int32(0))
+    return VAEState(params, make_optimizer(cfg).init(params), buffer, empty_trials(num_envs, *args),
+                    jnp.zeros(num_envs, jnp.int32))
+
+
+def train_steps(vae: VAE, state: VAEState, key: jax.Array):
+    """`vae_updates` Adam steps on batches drawn from the buffer (none while it is empty).
+
+    Returns (state, metrics averaged over the steps; zeros if no step was taken)."""
+    cfg = vae.config
+    optimizer = make_optimizer(cfg)
+    grad_fn = jax.value_and_grad(lambda p, batch, k: elbo_loss(vae, p, batch, k), has_aux=True)
+    zeros = {"vae_loss": jnp.float32(0), "vae_reconstruction": jnp.float32(0), "vae_kl": jnp.float32(0)}
+    if cfg.vae_updates == 0:
+        return state, zeros
+
+    def one_step(carry, k):
+        params, opt_state = carry
+        k_batch, k_eps = jax.random.split(k)
+        (_, metrics), grads = grad_fn(params, sample_trials(state.buffer, k_batch, cfg.vae_batch_trials), k_eps)
+        updates, opt_state = optimizer.update(grads, opt_state, params)
+        return (optax.apply_updates(params, updates), opt_state), metrics
+
+    def train(carry):
+        carry, metrics = jax.lax.scan(one_step, carry, jax.random.split(key, cfg.vae_updates))
+        return carry, jax.tree.map(jnp.mean, metrics)
+
+    (params, opt_state), metrics = jax.lax.cond(state.buffer.size > 0, train, lambda c: (c, zeros),
+                                                (state.params, state.opt_state))
+    return state._replace(params=params, opt_state=opt_state), metrics

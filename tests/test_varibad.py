@@ -1,0 +1,253 @@
+"""VariBAD: the ELBO's terms, the prior at trial starts, the trial buffer, and the detached encoder."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from hyperjax.config import Config
+from hyperjax.encoders import varibad
+from hyperjax.encoders.varibad import VAE, TrialRecord
+from hyperjax.ppo.gae import gae
+from hyperjax.train import METRIC_KEYS, make_train
+
+# trials of 60 steps straddle rollouts of 50
+CFG = Config(env="grid_world", encoder="varibad", frames=8 * 50 * 4, num_envs=8, num_steps=50, gru_size=16,
+             latent_dim=3, embed_dim=8, base_size="XS", num_minibatches=2, updates_per_chunk=1,
+             vae_buffer_trials=24, vae_batch_trials=4)
+
+
+@pytest.fixture(scope="module")
+def trainer():
+    return make_train(CFG)
+
+
+@pytest.fixture(scope="module")
+def state0(trainer):
+    return jax.jit(trainer.init)(jax.random.PRNGKey(0))
+
+
+def leaves_equal(a, b) -> bool:
+    return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b),
+                                                                               strict=True))
+
+
+# --- the ELBO ---------------------------------------------------------------------------------
+
+
+def test_kl_terms_match_closed_form_with_full_covariances():
+    rng = np.random.default_rng(0)
+    T1, B, D = 4, 2, 3
+    mean, logvar = rng.normal(size=(T1, B, D)), rng.normal(size=(T1, B, D)) * 0.5
+    got = np.asarray(varibad.kl_terms(jnp.asarray(mean, jnp.float32), jnp.asarray(logvar, jnp.float32)))
+
+    def kl(m1, s1, m0, s0):  # KL(N(m1, S1) || N(m0, S0)) with full covariance matrices
+        inv0 = np.linalg.inv(s0)
+        d = m0 - m1
+        return 0.5 * (np.trace(inv0 @ s1) + d @ inv0 @ d - len(m1) + np.log(np.linalg.det(s0) / np.linalg.det(s1)))
+
+    for b in range(B):
+        prev_m, prev_s = np.zeros(D), np.eye(D)  # q_{-1} = N(0, I)
+        for t in range(T1):
+            s = np.diag(np.exp(logvar[t, b]))
+            np.testing.assert_allclose(got[t, b], kl(mean[t, b], s, prev_m, prev_s), rtol=1e-4, atol=1e-5)
+            prev_m, prev_s = mean[t, b], s
+
+
+def numpy_decoder(p, inputs: dict, out_dim):
+    """The decoder MLP in numpy: first layer one kernel per input, ReLU hidden layers."""
+    relu = lambda x: np.maximum(x, 0)
+    h = p["hidden_0_latent"]["bias"] + sum(x @ p[f"hidden_0_{name}"]["kernel"] for name, x in inputs.items())
+    h = relu(h)
+    i = 1
+    while f"hidden_{i}" in p:
+        h = relu(h @ p[f"hidden_{i}"]["kernel"] + p[f"hidden_{i}"]["bias"])
+        i += 1
+    out = h @ p["out"]["kernel"] + p["out"]["bias"]
+    return out if out_dim > 1 else out[0]
+
+
+@pytest.mark.parametrize("discrete, decoder", [(True, "reward"), (False, "reward"), (False, "state")])
+def test_elbo_terms_match_direct_numpy_computation(discrete, decoder):
+    S, A, L, B, D = 3, 2, 5, 3, 2
+    cfg = CFG.replace(decoder=decoder, latent_dim=D)
+    vae = VAE(cfg, S, A, discrete)
+    rng = np.random.default_rng(1)
+    lengths = np.array([5, 3, 1])
+    action = rng.integers(0, A, (B, L)) if discrete else rng.uniform(-1, 1, (B, L, A))
+    batch = TrialRecord(obs=rng.normal(size=(B, L, S)), action=action,
+                        reward=np.where(rng.uniform(size=(B, L)) < 0.3, 1.0, -0.1),
+                        next_obs=rng.normal(size=(B, L, S)), valid=np.arange(L)[None] < lengths[:, None])
+    batch = jax.tree.map(lambda x: jnp.asarray(x, {"f": jnp.float32, "i": jnp.int32, "b": bool}[x.dtype.kind]), batch)
+    state = varibad.init_state(vae, jax.random.PRNGKey(2), 1, L)
+    params = jax.tree.map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(3), x.shape), state.params)
+    eps = jax.random.normal(jax.random.PRNGKey(4), (L + 1, B, D))
+    rec, kl = map(np.asarray, varibad.elbo_terms(vae, params, batch, eps))
+
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), batch)
+    mean, logvar = map(np.asarray, vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors))
+    m = mean + np.exp(0.5 * logvar) * np.asarray(eps)
+    kls = np.asarray(varibad.kl_terms(jnp.asarray(mean), jnp.asarray(logvar)))
+    p = jax.tree.map(np.asarray, params["params"]["decoder"])
+    relu = lambda x: np.maximum(x, 0)
+    emb = lambda layer, x: relu(x @ p[layer]["kernel"] + p[layer]["bias"])
+    b_np = jax.tree.map(np.asarray, batch)
+    for b in range(B):
+        n = lengths[b]
+        expected_rec = 0.0
+        for t in range(n + 1):  # posteriors after 0..n transitions
+            for j in range(n):  # decode every transition of the trial
+                a = np.eye(A)[b_np.action[b, j]] if discrete else b_np.action[b, j]
+                s, s_next, r = b_np.obs[b, j], b_np.next_obs[b, j], b_np.reward[b, j]
+                if decoder == "state":
+                    pred = numpy_decoder(p, {"latent": m[t, b], "state": emb("state_embed", s),
+                                             "action": emb("action_embed", a)}, S)
+                    expected_rec += np.mean((pred - s_next) ** 2)
+                    continue
+                inputs = {"latent": m[t, b], "next_state": emb("state_embed", s_next)}
+                if not discrete:
+                    inputs |= {"state": emb("state_embed", s), "action": emb("action_embed", a)}
+                out = numpy_decoder(p, inputs, 1)
+                if discrete:  # Bernoulli over "reached the goal" (r > 0)
+                    prob = 1 / (1 + np.exp(-out))
+                    y = float(r > 0)
+                    expected_rec += -(y * np.log(prob) + (1 - y) * np.log(1 - prob))
+                else:
+                    expected_rec += (out - r) ** 2
+        np.testing.assert_allclose(rec[b], expected_rec, rtol=1e-4)
+        np.testing.assert_allclose(kl[b], kls[: n + 1, b].sum(), rtol=1e-5)
+
+
+# --- the encoder in the rollout ----------------------------------------------------------------
+
+
+def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(trainer, state0):
+    state = state0
+    vae, params = trainer.vae, state.vae.params
+    posteriors = jax.jit(lambda p, seq: vae.apply(p, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors))
+    zero_h = jnp.zeros((1, CFG.gru_size))
+    prior = np.concatenate(vae.apply(params, zero_h, method=VAE.latent), axis=-1)[0]
+    # the prior is the heads applied to the zero hidden state, whatever the trial holds
+    b = state.vae.buffer.trials
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4], 0, 1), b)
+    mean, logvar = posteriors(params, seq._replace(action=seq.action + 1, reward=seq.reward + 3.0,
+                                                    next_obs=seq.next_obs - 1.0))
+    np.testing.assert_allclose(np.concatenate([mean[0], logvar[0]], -1), np.broadcast_to(prior, (4, prior.size)),
+                               atol=1e-6)
+
+    latents, starts, trajs = [], [], []
+    rollout = jax.jit(trainer._rollout)
+    for _ in range(3):  # 150 steps per env: trials at steps 0..59, 60..119, 120..
+        state, traj, *_ = rollout(state)
+        latents.append(np.asarray(traj.latent))
+        starts.append(np.asarray(traj.x.trial_start))
+        trajs.append(traj)
+    latents, starts = np.concatenate(latents), np.concatenate(starts)  # (150, E, 2D), (150, E)
+    assert starts.sum() == 3 * CFG.num_envs
+    np.testing.assert_allclose(latents[starts], np.broadcast_to(prior, latents[starts].shape), atol=1e-6)
+    assert not np.allclose(latents[~starts], prior, atol=1e-3)  # later posteriors move away from it
+
+    # two trials per env were committed, env order within a step: slot = trial * E + env
+    buf = state.vae.buffer
+    assert int(buf.size) == 2 * CFG.num_envs and int(buf.next_slot) == 2 * CFG.num_envs
+    obs = np.concatenate([np.asarray(t.x.obs) for t in trajs])
+    reward = np.concatenate([np.asarray(t.reward) for t in trajs])
+    action = np.concatenate([np.asarray(t.action) for t in trajs])
+    for trial in range(2):
+        slots = trial * CFG.num_envs + np.arange(CFG.num_envs)
+        steps = slice(60 * trial, 60 * (trial + 1))
+        assert np.all(np.asarray(buf.trials.valid[slots]))
+        np.testing.assert_array_equal(np.asarray(buf.trials.obs[slots]), obs[steps].swapaxes(0, 1))
+        np.testing.assert_array_equal(np.asarray(buf.trials.reward[slots]), reward[steps].swapaxes(0, 1))
+        np.testing.assert_array_equal(np.asarray(buf.trials.action[slots]), action[steps].swapaxes(0, 1))
+        seq = jax.tree.map(lambda x, s=slots: jnp.swapaxes(x[s], 0, 1), buf.trials)
+        mean, logvar = posteriors(params, seq)
+        recomputed = np.concatenate([mean, logvar], -1)[:60]  # q_0..q_59: what the policy saw at each step
+        np.testing.assert_allclose(recomputed, latents[steps], atol=1e-5)
+    # the trial in progress (30 steps) is not committed, and its recording is marked as such
+    assert np.array_equal(np.asarray(state.vae.position), np.full(CFG.num_envs, 30))
+    assert np.all(np.asarray(state.vae.recording.valid[:, :30])) and not np.any(state.vae.recording.valid[:, 30:])
+
+
+def test_ring_buffer_commits_whole_trials_of_any_length_and_wraps():
+    E, L, N = 2, 4, 5
+    state = varibad.VAEState(None, None, varibad.TrialBuffer(varibad.empty_trials(N, L, 1, 2, True), jnp.int32(0),
+                                                             jnp.int32(0)),
+                             varibad.empty_trials(E, L, 1, 2, True), jnp.zeros(E, jnp.int32))
+    for step in range(8):  # env 0 ends a trial every 2 steps, env 1 every 4
+        done = jnp.array([step % 2 == 1, step % 4 == 3])
+        state = varibad.record(state, jnp.full((E, 1), float(step)), jnp.zeros(E, jnp.int32), jnp.full(E, step * 1.0),
+                               jnp.full((E, 1), step + 1.0), done)
+    # commits: (e0, steps 0-1), (e0, 2-3), (e1, 0-3), (e0, 4-5), (e0, 6-7), (e1, 4-7) -> wraps into slot 0
+    buf = state.buffer
+    assert int(buf.size) == N and int(buf.next_slot) == 1
+    np.testing.assert_array_equal(np.asarray(buf.trials.valid), np.arange(L)[None] < np.array([4, 2, 4, 2, 2])[:, None])
+    np.testing.assert_array_equal(np.asarray(buf.trials.reward[0]), [4, 5, 6, 7])
+    np.testing.assert_array_equal(np.asarray(buf.trials.reward[1:, :2]), [[2, 3], [0, 1], [4, 5], [6, 7]])
+    np.testing.assert_array_equal(np.asarray(buf.trials.next_obs[2, :, 0]), [1, 2, 3, 4])
+    np.testing.assert_array_equal(np.asarray(state.position), [0, 0])
+    np.testing.assert_array_equal(np.asarray(state.recording.valid), np.zeros((E, L), bool))
+
+
+# --- the RL loss does not train the encoder ------------------------------------------------------
+
+
+def test_ppo_loss_has_exactly_zero_gradient_wrt_vae_params_through_the_rollout(trainer, state0):
+    state, *_ = jax.jit(trainer._rollout)(state0)  # a trial in progress: latents are not just the prior
+
+    def ppo_loss_of(vae_params):
+        s = state._replace(vae=state.vae._replace(params=vae_params))
+        s, traj, last_value, _, _ = trainer._rollout(s)
+        adv, returns = gae(traj.reward, traj.value, traj.done, last_value, CFG.gamma, CFG.gae_lambda)
+        loss, _ = trainer._loss(s.params, s, traj, adv, returns)
+        return loss, traj.latent
+
+    grads, latents = jax.jit(jax.grad(ppo_loss_of, has_aux=True))(state.vae.params)
+    assert all(np.all(np.asarray(g) == 0) for g in jax.tree.leaves(grads))
+    # ... although the latents the loss sees do depend on the encoder
+    moved = jax.tree.map(lambda x: x * 1.5 + 0.1, state.vae.params)
+    assert not np.allclose(np.asarray(jax.jit(ppo_loss_of)(moved)[1]), np.asarray(latents))
+
+
+def test_ppo_only_update_leaves_vae_unchanged_and_vae_steps_train_it(state0):
+    state = state0
+    two_updates = lambda cfg: jax.jit(make_train(cfg.replace(updates_per_chunk=2)).run_chunk)
+    after, metrics = two_updates(CFG.replace(vae_updates=0))(state)
+    assert int(after.vae.buffer.size) == CFG.num_envs  # trials of 60 steps were committed during update 2
+    assert leaves_equal(after.vae.params, state.vae.params)
+    assert not leaves_equal(after.params, state.params)
+    assert float(metrics["vae_loss"]) == 0.0
+
+    after, metrics = two_updates(CFG)(state)
+    enc0, enc1 = state.vae.params["params"]["encoder"], after.vae.params["params"]["encoder"]
+    assert not leaves_equal(enc0, enc1) and float(metrics["vae_loss"]) > 0
+    assert set(METRIC_KEYS) <= set(metrics)
+
+
+# --- learning -------------------------------------------------------------------------------------
+
+
+def test_reward_reconstruction_falls_and_the_posterior_explains_the_trial_better_than_the_prior():
+    cfg = CFG.replace(num_envs=16, num_steps=60, frames=16 * 60 * 48, updates_per_chunk=8, gru_size=32, latent_dim=5,
+                      base_size="M", vae_buffer_trials=200, vae_batch_trials=16)
+    trainer = make_train(cfg)
+    state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0))
+    rec = np.asarray(metrics["vae_reconstruction"])  # per-trial sum over 61 x 60 decodes, per chunk
+    # per decoded reward, under the mean of q_t: the prior (t = 0) vs the posterior after the whole trial
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), varibad.sample_trials(state.vae.buffer, jax.random.PRNGKey(5),
+                                                                               64))
+    mean, _ = trainer.vae.apply(state.vae.params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)
+    pred = trainer.vae.apply(state.vae.params, mean[:, None], seq.obs[None], seq.action[None], seq.next_obs[None],
+                             method=VAE.decode)
+    per_t = np.asarray(varibad.nll(cfg, True, pred, seq.reward[None], seq.next_obs[None]).mean((1, 2)))
+    print("reconstruction per chunk", rec, "; per reward at t=0", per_t[0], "at t=L", per_t[-1])
+    assert np.all(np.isfinite(rec)) and rec[-1] < 0.7 * rec[0]  # measured 998 -> 553
+    assert per_t[-1] < 0.8 * per_t[0]  # measured 0.254 -> 0.159 (jax 0.10.2, 2-core CPU)
+
+
+def test_varibad_trains_a_hypernetwork_policy():
+    trainer = make_train(CFG.replace(architecture="hypernetwork", init="bias", lr=1e-4, frames=8 * 50 * 2))
+    state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0))
+    assert all(np.all(np.isfinite(np.asarray(metrics[k]))) for k in METRIC_KEYS)
+    assert float(metrics["vae_loss"][-1]) > 0  # the second update trained the VAE
+    assert "heads" in str(jax.tree_util.tree_structure(state.params))
