@@ -18,7 +18,7 @@ from __future__ import annotations
 from hyperjax.config import Config
 
 MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=100, base_size="XL", gru_size=256,
-                encoder="varibad", checkpoint_every=10)
+                encoder="varibad", vae_buffer_trials=4096, checkpoint_every=10)
 
 TASKS = {
     "cheetah_dir": MUJOCO.replace(env="cheetah_dir", ppo_epochs=2, num_minibatches=4, clip_eps=0.1,

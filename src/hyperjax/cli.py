@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         summary = run(args.experiment, config, args.seeds, out, lrs=args.lrs, resume=args.resume,
                       progress=not args.quiet)
-    except RunError as e:
+    except (RunError, ConfigError) as e:
         print(f"hyperjax: error: {e}", file=sys.stderr)
         return 2
     except RunInterrupted as e:
