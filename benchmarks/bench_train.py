@@ -36,9 +36,14 @@ def measure(name: str, overrides: list[str], seeds: int, chunks: int = 3) -> dic
 
 CASES = [
     # (label, experiment, overrides, seeds)
-    ("grid_rl2, 5 seeds vmapped", "grid_rl2", ["updates_per_chunk=5"], 5),
-    ("grid_rl2, 5 seeds vmapped, 128 envs", "grid_rl2", ["updates_per_chunk=5", "num_envs=128"], 5),
-    ("grid_rl2, 5 seeds vmapped, 512 envs", "grid_rl2", ["updates_per_chunk=2", "num_envs=512"], 5),
+    ("grid_rl2 (RL2, XS, 64 envs x 60), 5 seeds vmapped", "grid_rl2", ["updates_per_chunk=10"], 5),
+    ("grid_rl2, 1 seed", "grid_rl2", ["updates_per_chunk=10"], 1),
+    ("grid_bias (VariBAD + HN XS, 64 envs x 60), 5 seeds vmapped", "grid_bias", ["updates_per_chunk=4"], 5),
+    # the PyTorch reference's measurement (SPEC section 6: 249 frames/s on this CPU): 16 envs x 60 steps,
+    # GRU 256, XL base, latent embedding 25, 2 PPO epochs x 4 minibatches, 3 VAE updates per update
+    ("reference-like: VariBAD + HN XL (Bias), 16 x 60, GRU 256, 1 seed", "grid_bias",
+     ["updates_per_chunk=4", "num_envs=16", "num_steps=60", "gru_size=256", "base_size=XL",
+      "latent_embedding_dim=25", "ppo_epochs=2", "num_minibatches=4", "vae_updates=3"], 1),
 ]
 
 

@@ -1,8 +1,9 @@
 """Every named experiment is a valid config on a registered task, named as the paper's tables."""
 
+from hyperjax_envs import names
+
 from hyperjax import experiments
 from hyperjax.report import split_name
-from hyperjax_envs import names
 
 
 def test_every_experiment_validates_and_its_task_exists():
