@@ -47,6 +47,20 @@ CASES = [
 ]
 
 
+def host_overhead(checkpoint_every: int) -> dict:
+    """Logging + checkpointing time between chunks, as a fraction of training time (grid_rl2, 1 seed)."""
+    import tempfile
+    from pathlib import Path
+
+    from hyperjax.runner import run
+
+    config = apply_overrides(experiments.get("grid_rl2"), ["frames=1e6", "updates_per_chunk=2",
+                                                           f"checkpoint_every={checkpoint_every}"])
+    with tempfile.TemporaryDirectory() as d:
+        s = run("grid_rl2", config, 1, Path(d) / "run", progress=False)
+    return {"chunks": config.num_chunks, "host": s["host_seconds"], "total": s["host_seconds"] + s["train_seconds"]}
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--only", default=None, help="substring of the case label to run")
@@ -57,6 +71,15 @@ def main():
             continue
         r = measure(name, overrides, seeds)
         print(f"  {label:60s} {r['sps']:>12,.0f} env-steps/s   compile {r['compile_s']:5.1f} s", flush=True)
+    if not args.only:
+        # orbax writes asynchronously, so its cost shows partly as slower chunks: compare whole loop times
+        print("host overhead of logging (CSV, TensorBoard, progress) and orbax checkpoints, grid_rl2, 1 seed:")
+        base = host_overhead(10**6)  # one checkpoint, at the end
+        for every in (10, 1):
+            r = host_overhead(every)
+            print(f"  checkpoint every {every:2d} of {r['chunks']} chunks: loop {r['total']:.1f} s vs "
+                  f"{base['total']:.1f} s with one checkpoint (+{100 * (r['total'] / base['total'] - 1):.1f}%); "
+                  f"time in logging+saving {100 * r['host'] / r['total']:.1f}%", flush=True)
 
 
 if __name__ == "__main__":

@@ -229,7 +229,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     frames_per_chunk = config.chunk_updates * config.steps_per_update
     bar = tqdm(total=config.total_frames, initial=start_chunk * frames_per_chunk, unit="frames",
                disable=not progress, dynamic_ncols=True, desc=experiment, unit_scale=True)
-    chunk = start_chunk
+    chunk, host_seconds = start_chunk, 0.0  # host_seconds: logging + checkpointing between chunks
     try:
         with _StopOnSigint() as stop:
             while chunk < config.num_chunks:
@@ -244,6 +244,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                     raise RunError(f"non-finite loss or parameters in chunk {chunk} ({', '.join(bad)}); "
                                    f"stopped; last good checkpoint: chunk {kept} in {out / 'checkpoints'}")
                 train_seconds += dt
+                t_host = time.perf_counter()
                 chunk += 1
                 returns = chunk_returns(metrics)
                 sps = frames_per_chunk * members.size / dt
@@ -253,6 +254,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                 bar.set_postfix(ret=f"{np.nanmean(returns):.2f}", sps=f"{sps:,.0f}")
                 if chunk % config.checkpoint_every == 0 or chunk == config.num_chunks or stop.requested:
                     ckpt.save(chunk, state)
+                host_seconds += time.perf_counter() - t_host
                 if stop.requested and chunk < config.num_chunks:
                     raise RunInterrupted(f"interrupted after chunk {chunk} of {config.num_chunks}; checkpoint "
                                          f"saved; continue with: hyperjax run {experiment} --out {out} --resume")
@@ -282,6 +284,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         "env_steps_per_second": int(frames[-1]) * members.size / train_seconds,
         "compile_seconds": compile_seconds,
         "train_seconds": train_seconds,
+        "host_seconds": host_seconds,
         "wall_seconds": time.perf_counter() - wall_start,
         "resumed_from_chunk": start_chunk if resume else None,
         "jax_version": jax.__version__,
