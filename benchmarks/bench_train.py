@@ -16,7 +16,7 @@ from hyperjax.config import apply_overrides
 from hyperjax.train import make_train
 
 
-def measure(name: str, overrides: list[str], seeds: int, chunks: int = 3) -> dict:
+def measure(name: str, overrides: list[str], seeds: int, chunks: int = 8) -> dict:
     config = apply_overrides(experiments.get(name), overrides)
     trainer = make_train(config)
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), seeds))

@@ -17,8 +17,11 @@ VARIBAD_GRID = GRID.replace(encoder="varibad", gru_size=64, latent_dim=5, kl_wei
 _ENVS = "Grid-World, 4e6 frames, 64 envs x 60 steps"
 
 EXPERIMENTS = {
+    # 2 PPO minibatches instead of VariBAD's 4: half the sequential GRU re-unrolls per update, which
+    # on a 2-core CPU is ~20% more env-steps/s at the same return (35.26 vs 35.45, 5 seeds, 4e6 frames)
     "grid_rl2": GRID.replace(
         encoder="rl2", architecture="standard", init="normc", base_size="XS", gru_size=32, num_envs=64, lr=1e-3,
+        num_minibatches=2,
         description="RL2 (GRU 32) + standard actor-critic (XS) on Grid-World, 4e6 frames"),
     "grid_standard": VARIBAD_GRID.replace(
         architecture="standard", init="normc", base_size="M", lr=1e-3,

@@ -37,5 +37,5 @@ def test_rl2_learns_grid_world_well_above_random():
     final = float(np.nanmean(returns[-2:]))
     print(f"random policy {random_return:.2f}; RL2 first chunk {returns[0]:.2f}, last chunks {final:.2f}")
     assert -6.0 < random_return < -3.0  # a random walk rarely sits on the goal
-    assert final > random_return + 10.0  # measured 12.7 vs random -4.8 (jax 0.10.2, 2-core CPU)
+    assert final > random_return + 10.0  # measured 9.4 vs random -4.8 (jax 0.10.2, 2-core CPU)
 
