@@ -33,7 +33,7 @@ class AntDirTask(NamedTuple):
 
 
 @dataclass(frozen=True)
-class AntDir:
+class AntDir(base.MjxTask):
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 5
@@ -52,14 +52,6 @@ class AntDir:
     action_dim: int = 8
     discrete: bool = False
     xml: str = "ant.xml"
-
-    @property
-    def compiled(self) -> base.Compiled:
-        return base.compiled(self.xml, self.solver, self.iterations, self.ls_iterations, self.eulerdamp)
-
-    @property
-    def dt(self) -> float:
-        return self.compiled.timestep * self.frame_skip
 
     def sample_task(self, key: jax.Array) -> AntDirTask:
         sign = jnp.where(jax.random.bernoulli(key), 1.0, -1.0)

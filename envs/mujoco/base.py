@@ -153,6 +153,19 @@ def compiled(xml: str, solver: str, iterations: int, ls_iterations: int, eulerda
     return Compiled(m, mx, data0, m.qpos0.astype(np.float32), lo, hi, float(m.opt.timestep))
 
 
+class MjxTask:
+    """What every MJX task dataclass shares: its compiled model (from the fields xml, solver,
+    iterations, ls_iterations, eulerdamp) and its control timestep (frame_skip physics steps)."""
+
+    @property
+    def compiled(self) -> Compiled:
+        return compiled(self.xml, self.solver, self.iterations, self.ls_iterations, self.eulerdamp)
+
+    @property
+    def dt(self) -> float:
+        return self.compiled.timestep * self.frame_skip
+
+
 def scale_action(c: Compiled, action: jax.Array) -> jax.Array:
     """[-1, 1] (clipped) -> the actuators' ctrlrange."""
     a = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)

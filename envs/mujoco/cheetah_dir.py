@@ -33,7 +33,7 @@ class CheetahDirTask(NamedTuple):
 
 
 @dataclass(frozen=True)
-class CheetahDir:
+class CheetahDir(base.MjxTask):
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 5
@@ -52,14 +52,6 @@ class CheetahDir:
     @property
     def obs_dim(self) -> int:
         return 20 if self.include_torso_pos else 17
-
-    @property
-    def compiled(self) -> base.Compiled:
-        return base.compiled(self.xml, self.solver, self.iterations, self.ls_iterations, self.eulerdamp)
-
-    @property
-    def dt(self) -> float:
-        return self.compiled.timestep * self.frame_skip
 
     def sample_task(self, key: jax.Array) -> CheetahDirTask:
         return CheetahDirTask(jnp.where(jax.random.bernoulli(key), 1.0, -1.0).astype(jnp.float32))

@@ -41,7 +41,7 @@ class HumanoidDirTask(NamedTuple):
 
 
 @dataclass(frozen=True)
-class HumanoidDir:
+class HumanoidDir(base.MjxTask):
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 5
@@ -61,14 +61,6 @@ class HumanoidDir:
     action_dim: int = 17
     discrete: bool = False
     xml: str = "humanoid.xml"
-
-    @property
-    def compiled(self) -> base.Compiled:
-        return base.compiled(self.xml, self.solver, self.iterations, self.ls_iterations, self.eulerdamp)
-
-    @property
-    def dt(self) -> float:
-        return self.compiled.timestep * self.frame_skip
 
     def sample_task(self, key: jax.Array) -> HumanoidDirTask:
         return HumanoidDirTask(jax.random.uniform(key, (), jnp.float32, 0.0, 2.0 * jnp.pi))

@@ -49,7 +49,7 @@ class WalkerParamsTask(NamedTuple):
 
 
 @dataclass(frozen=True)
-class WalkerParams:
+class WalkerParams(base.MjxTask):
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 4
@@ -70,14 +70,6 @@ class WalkerParams:
     action_dim: int = 6
     discrete: bool = False
     xml: str = "walker2d.xml"
-
-    @property
-    def compiled(self) -> base.Compiled:
-        return base.compiled(self.xml, self.solver, self.iterations, self.ls_iterations, self.eulerdamp)
-
-    @property
-    def dt(self) -> float:
-        return self.compiled.timestep * self.frame_skip
 
     def default_task(self) -> WalkerParamsTask:
         """The unmodified model's values (all multipliers 1)."""
