@@ -18,13 +18,7 @@ B = 9
 HEAD_GAIN = 0.01  # categorical actor
 
 
-@pytest.fixture(autouse=True, scope="module")
-def fast_compile():
-    """These tests are compile-bound on a 2-core CPU: compile without XLA's optimisation passes."""
-    old = jax.config.read("jax_disable_most_optimizations")
-    jax.config.update("jax_disable_most_optimizations", True)
-    yield
-    jax.config.update("jax_disable_most_optimizations", old)
+pytestmark = pytest.mark.usefixtures("fast_compile")
 
 
 def key(i):

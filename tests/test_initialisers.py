@@ -46,12 +46,7 @@ CASES = {"normc f, 3 layers": (SMALL, NORMC_F), "orthogonal f, 4 odd layers": (O
 # so one compile per test instead of one per eager op, and without XLA's optimisation passes.
 
 
-@pytest.fixture(autouse=True, scope="module")
-def fast_compile():
-    old = jax.config.read("jax_disable_most_optimizations")
-    jax.config.update("jax_disable_most_optimizations", True)
-    yield
-    jax.config.update("jax_disable_most_optimizations", old)
+pytestmark = pytest.mark.usefixtures("fast_compile")
 
 
 def kernel_norms(k):
