@@ -22,6 +22,8 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
+from hyperjax.runner import mean_se
+
 # Table 1 of the paper (mean, s.e. over 5 seeds); SPEC section 5.
 PAPER_TABLE1 = {
     "standard": {"grid": (35.5, 0.4), "cheetah_dir": (2104, 87), "walker": (1828, 38), "ant_dir": (1167, 16),
@@ -123,7 +125,7 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
         row = [METHOD_NAMES[m]]
         for e in envs:
             r = cells.get((m, e))
-            row.append(_fmt(np.mean(r.per_seed), _se(r.per_seed), m in bolds[e]) if r else "")
+            row.append(_fmt(*mean_se(r.per_seed), m in bolds[e]) if r else "")
             paper = PAPER_TABLE1.get(m, {}).get(e)
             row.append(_fmt(*paper) if paper else "")
         lines.append("| " + " | ".join(row) + " |")
@@ -139,10 +141,6 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
         "Bold: best, or not significantly different from the best (two-tailed t-test, p = 0.05).\n\n" + \
         "\n".join(notes) + "\n"
     return md, methods, envs, cells
-
-
-def _se(x: np.ndarray) -> float:
-    return float(np.std(x, ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
 
 
 def plot_table(md_rows: list[list[str]], out: Path) -> None:
