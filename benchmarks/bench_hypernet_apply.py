@@ -6,7 +6,7 @@
 Cases: `layer`, one generated 256 x 256 layer; `xl`, the full XL actor base network
 (256 -> 256 -> 128 -> 6, 99,462 generated parameters); both from a linear hypernetwork on a 10-d
 embedding. `materialised` forms per-sample weights (B, in, out) and runs `jax.vmap(base_apply)`;
-`fused` contracts the outer product of layer input and embedding in one GEMM per layer. The timed
+`fused slices` / `fused outer` are the two contraction orders of `fused_dense`. The timed
 step is `jax.value_and_grad` of a scalar loss w.r.t. the hypernetwork parameters and both inputs.
 Compile time is reported separately; steady state is the median of `--repeats` calls after one
 warm-up call, each ended by `block_until_ready`. On a GPU the default batches are 4096 and 32768.
@@ -15,6 +15,7 @@ warm-up call, each ended by `block_until_ready`. On a GPU the default batches ar
 from __future__ import annotations
 
 import argparse
+import functools
 import statistics
 import time
 
@@ -77,7 +78,9 @@ def main() -> None:
             x = jnp.asarray(rng.normal(size=(batch, widths[0])), jnp.float32)
             e = jnp.asarray(np.tanh(rng.normal(size=(batch, DZ))), jnp.float32)
             results = {}
-            for path, apply in (("materialised", materialised_apply), ("fused", fused_apply)):
+            paths = [("materialised", materialised_apply)] + [
+                (f"fused {order}", functools.partial(fused_apply, order=order)) for order in ("slices", "outer")]
+            for path, apply in paths:
                 results[path] = time_step(make_step(apply), (theta, x, e), args.repeats)
             for path, (compile_s, step_s) in results.items():
                 speedup = results["materialised"][1] / step_s

@@ -1,5 +1,7 @@
 """The hypernetwork: fused apply = per-sample weights, the actor-critic for every scheme, counts."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -61,12 +63,14 @@ def test_fused_dense_equals_materialised_layer():
         for x, z, kh, bh in cases:
             kernel = jnp.tensordot(z, kh["w"], axes=1) + kh["b"]  # (B, i, o), per-sample weights
             bias = z @ bh["w"] + bh["b"]
-            out.append((fused_dense(x, z, kh, bh), jnp.einsum("bi,bio->bo", x, kernel) + bias))
+            out.append((jnp.einsum("bi,bio->bo", x, kernel) + bias,
+                        *[fused_dense(x, z, kh, bh, order) for order in ("slices", "outer")]))
         return out
 
-    for fused, materialised in run(cases):
+    for materialised, *fused in run(cases):
         assert np.abs(materialised).max() > 1.0  # not a trivially-zero comparison
-        np.testing.assert_allclose(fused, materialised, rtol=1e-4, atol=1e-4)
+        for y in fused:
+            np.testing.assert_allclose(y, materialised, rtol=1e-4, atol=1e-4)
 
 
 def test_fused_apply_equals_vmap_over_base_pytree():
@@ -100,13 +104,14 @@ def test_fused_path_never_forms_per_sample_weights():
     theta = random_theta(5, 6, 0)
     x, e = inputs(6)
     per_sample = [f"{B},{i},{o}" for i, o in ((24, 20), (20, 12), (12, 6))]
-    for apply, expect in ((fused_apply, False), (materialised_apply, True)):
+    slices, outer = (functools.partial(fused_apply, order=order) for order in ("slices", "outer"))
+    for apply, expect in ((slices, False), (outer, False), (materialised_apply, True)):
         grad = jax.jit(jax.grad(lambda t, x, e, apply=apply: jnp.sum(apply(t, x, e) ** 2), argnums=(0, 1, 2)))
         jaxpr = str(jax.make_jaxpr(grad)(theta, x, e))
         hlo = grad.lower(theta, x, e).compile().as_text()
         for shape in per_sample:
-            assert (f"[{shape}]" in jaxpr) == expect, (apply.__name__, shape)
-            assert (f"[{shape}]" in hlo) == expect, (apply.__name__, shape)
+            assert (f"[{shape}]" in jaxpr) == expect, (apply, shape)
+            assert (f"[{shape}]" in hlo) == expect, (apply, shape)
 
 
 def test_generate_mirrors_the_base_pytree_and_module_handles_leading_axes():

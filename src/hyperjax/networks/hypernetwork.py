@@ -14,8 +14,8 @@ Two ways to apply the base network to the state embedding `x (B, w0)`:
   `jax.vmap(base_apply)` runs them. Simple; memory and time O(B * in * out) per layer just to
   form the weights.
 * `fused_apply` (default): since phi is linear in z, each layer's output
-  `x @ (z . W + b_K) + (z . W_c + b_c)` is one GEMM of the outer product `z (x) x` (B, dx * in)
-  with W reshaped to (dx * in, out), plus `x @ b_K + z @ W_c + b_c`. Per-sample weights never exist.
+  `x @ (z . W + b_K) + (z . W_c + b_c)` is computed from x, z and W directly (`fused_dense` has
+  two contraction orders), plus `x @ b_K + z @ W_c + b_c`. Per-sample weights never exist.
 """
 
 from __future__ import annotations
@@ -49,27 +49,39 @@ def generate(theta, e: jax.Array):
     return generate_from_features(theta["heads"], hyper_features(theta, e))
 
 
-def fused_dense(x: jax.Array, z: jax.Array, kernel_head, bias_head) -> jax.Array:
+def fused_dense(x: jax.Array, z: jax.Array, kernel_head, bias_head, order: str | None = None) -> jax.Array:
     """`x @ K(z) + c(z)` for the generated layer K(z) = z . W_K + b_K, c(z) = z . W_c + b_c.
 
     x (B, i), z (B, k), kernel_head {"w": (k, i, o), "b": (i, o)}, bias_head {"w": (k, o), "b": (o,)}
-    -> (B, o). The outer product is formed explicitly and contracted in one matmul, so the
-    contraction order is fixed: no (B, i, o) intermediate.
+    -> (B, o); per-sample weights (B, i, o) never exist. Two contraction orders, same numbers:
+
+    * "slices": `sum_k z_k (x @ W_K[k])`, one GEMM of x against all k slices, (B, k, o), then a
+      per-sample contraction with z. On a 2-core CPU the whole training step runs 1.4-2x faster so.
+    * "outer": the outer product `z (x) x` (B, k*i) times W_K reshaped (k*i, o): one large GEMM, the
+      better shape for a GPU.
+
+    `order=None` takes "slices" on CPU and "outer" elsewhere (BENCHMARKS.md has both measured).
     """
-    batch, i = x.shape
-    k = z.shape[-1]
-    outer = (z[:, :, None] * x[:, None, :]).reshape(batch, k * i)  # [b, k*i + j] = z_bk x_bj
-    y = outer @ kernel_head["w"].reshape(k * i, -1)
+    order = order or ("slices" if jax.default_backend() == "cpu" else "outer")
+    if order == "slices":
+        y = jnp.einsum("bk,bko->bo", z, jnp.einsum("bi,kio->bko", x, kernel_head["w"]))
+    elif order == "outer":
+        batch, i = x.shape
+        k = z.shape[-1]
+        outer = (z[:, :, None] * x[:, None, :]).reshape(batch, k * i)  # [b, k*i + j] = z_bk x_bj
+        y = outer @ kernel_head["w"].reshape(k * i, -1)
+    else:
+        raise ValueError(f"unknown contraction order {order!r}: choose slices or outer")
     return y + x @ kernel_head["b"] + z @ bias_head["w"] + bias_head["b"]
 
 
-def fused_apply(theta, x: jax.Array, e: jax.Array) -> jax.Array:
+def fused_apply(theta, x: jax.Array, e: jax.Array, order: str | None = None) -> jax.Array:
     """Base network on `x (B, w0)` with parameters generated from `e (B, dz)`; -> (B, out)."""
     z = hyper_features(theta, e)
     heads = theta["heads"]
     names = layer_names(len(heads))
     for name in names:
-        x = fused_dense(x, z, heads[name]["kernel"], heads[name]["bias"])
+        x = fused_dense(x, z, heads[name]["kernel"], heads[name]["bias"], order)
         if name != names[-1]:
             x = jnp.tanh(x)
     return x
