@@ -67,10 +67,14 @@ def numpy_decoder(p, inputs: dict, out_dim):
     return out if out_dim > 1 else out[0]
 
 
-@pytest.mark.parametrize("discrete, decoder", [(True, "reward"), (False, "reward"), (False, "state")])
-def test_elbo_terms_match_direct_numpy_computation(discrete, decoder):
+@pytest.mark.parametrize("discrete, decoder, subsample", [(True, "reward", False), (False, "reward", False),
+                                                        (False, "state", False), (True, "reward", True),
+                                                        (False, "state", True)])
+def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample):
+    """The sums over (t, j) against a plain loop; with subsampling, over the drawn indices (with repeats)."""
     S, A, L, B, D = 3, 2, 5, 3, 2
-    cfg = CFG.replace(decoder=decoder, latent_dim=D)
+    cfg = CFG.replace(decoder=decoder, latent_dim=D, vae_subsample_elbos=4 if subsample else 0,
+                      vae_subsample_decodes=3 if subsample else 0)
     vae = VAE(cfg, S, A, discrete)
     rng = np.random.default_rng(1)
     lengths = np.array([5, 3, 1])
@@ -82,7 +86,8 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder):
     state = varibad.init_state(vae, jax.random.PRNGKey(2), 1, L)
     params = jax.tree.map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(3), x.shape), state.params)
     eps = jax.random.normal(jax.random.PRNGKey(4), (L + 1, B, D))
-    rec, kl = map(np.asarray, varibad.elbo_terms(vae, params, batch, eps))
+    key = jax.random.PRNGKey(5)
+    rec, kl = map(np.asarray, varibad.elbo_terms(vae, params, batch, eps, key))
 
     seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), batch)
     mean, logvar = map(np.asarray, vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors))
@@ -92,11 +97,17 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder):
     relu = lambda x: np.maximum(x, 0)
     emb = lambda layer, x: relu(x @ p[layer]["kernel"] + p[layer]["bias"])
     b_np = jax.tree.map(np.asarray, batch)
+    if subsample:
+        t_idx, j_idx = map(np.asarray, varibad.subsample_indices(cfg, key, jnp.asarray(lengths)))
+        assert t_idx.shape == (4, B) and j_idx.shape == (3, B)
+        assert (t_idx <= lengths).all() and (j_idx < lengths).all() and (t_idx >= 0).all() and (j_idx >= 0).all()
     for b in range(B):
         n = lengths[b]
+        elbo_steps = t_idx[:, b] if subsample else range(n + 1)  # posteriors after 0..n transitions
+        decodes = j_idx[:, b] if subsample else range(n)  # every transition of the trial
         expected_rec = 0.0
-        for t in range(n + 1):  # posteriors after 0..n transitions
-            for j in range(n):  # decode every transition of the trial
+        for t in elbo_steps:
+            for j in decodes:
                 a = np.eye(A)[b_np.action[b, j]] if discrete else b_np.action[b, j]
                 s, s_next, r = b_np.obs[b, j], b_np.next_obs[b, j], b_np.reward[b, j]
                 if decoder == "state":
@@ -115,7 +126,7 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder):
                 else:
                     expected_rec += (out - r) ** 2
         np.testing.assert_allclose(rec[b], expected_rec, rtol=1e-4)
-        np.testing.assert_allclose(kl[b], kls[: n + 1, b].sum(), rtol=1e-5)
+        np.testing.assert_allclose(kl[b], kls[list(elbo_steps), b].sum(), rtol=1e-5)
 
 
 # --- the encoder in the rollout ----------------------------------------------------------------

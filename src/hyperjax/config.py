@@ -52,6 +52,8 @@ class Config:
     vae_updates: int = 3  # VAE gradient steps per policy update
     vae_buffer_trials: int = 1000  # trials kept in the on-device buffer
     vae_batch_trials: int = 25
+    vae_subsample_elbos: int = 0  # 0: the ELBO at every t of the trial; else this many t per trial
+    vae_subsample_decodes: int = 0  # 0: decode every transition of the trial; else this many per ELBO term
 
     # --- policy ---
     architecture: str = "standard"
@@ -128,6 +130,9 @@ class Config:
         for name in ("lr", "vae_lr", "max_grad_norm", "adam_eps"):
             if not getattr(self, name) > 0:
                 bad(name, "must be positive")
+        for name in ("vae_subsample_elbos", "vae_subsample_decodes"):
+            if getattr(self, name) < 0:
+                bad(name, "must be 0 (all) or a positive count")
         if self.hyper_hidden < 0:
             bad("hyper_hidden", "must be 0 (linear) or a positive width")
         if not 0 < self.gamma <= 1:

@@ -15,7 +15,8 @@
     ELBO     for every t = 0..L (L transitions in the trial), one reparameterised sample m_t ~ q_t decodes
              all L transitions of the trial:
                  loss = sum_t sum_j NLL(x_j | m_t) + kl_weight * sum_t KL(q_t || q_{t-1}),  q_{-1} = N(0, I)
-             summed over the trial and averaged over trials, as the reference (no subsampling).
+             summed over the trial and averaged over trials, as the reference; optionally over a random
+             subset of t and j per trial (`vae_subsample_elbos`, `vae_subsample_decodes`).
 
 The VAE trains on its own: its parameters and Adam state (`vae_lr`) live in `VAEState`, apart from the
 policy's, and it sees raw (unnormalised) states and rewards; s_{t+1} is the state the transition
@@ -216,30 +217,58 @@ class TrialRecord(NamedTuple):
     valid: jax.Array  # (..., L) bool: t < trial length
 
 
-def elbo_terms(vae: VAE, params, batch: TrialRecord, eps: jax.Array):
+def subsample_indices(config: Config, key: jax.Array, length: jax.Array):
+    """The ELBO terms t (0..length) and decoded transitions j (0..length - 1) that `elbo_terms` sums, each
+    `(n, B)` drawn per trial uniformly with replacement; None where the config uses all of them."""
+    k_elbo, k_decode = jax.random.split(key)
+    t = j = None
+    if config.vae_subsample_elbos:
+        t = jax.random.randint(k_elbo, (config.vae_subsample_elbos, length.shape[0]), 0, length + 1)
+    if config.vae_subsample_decodes:
+        j = jax.random.randint(k_decode, (config.vae_subsample_decodes, length.shape[0]), 0, jnp.maximum(length, 1))
+    return t, j
+
+
+def _take(x: jax.Array, idx: jax.Array) -> jax.Array:
+    """x (L, B, ...) at idx (n, B) along the time axis -> (n, B, ...)."""
+    return jnp.take_along_axis(x, idx.reshape(idx.shape + (1,) * (x.ndim - 2)), axis=0)
+
+
+def elbo_terms(vae: VAE, params, batch: TrialRecord, eps: jax.Array, key: jax.Array | None = None):
     """Per-trial reconstruction and KL sums for a batch `(B, L, ...)` and noise `eps (L + 1, B, D)`.
 
     Returns (reconstruction (B,), kl (B,)): reconstruction = sum over t <= length, j < length of
-    NLL(x_j | m_t) with m_t = mean_t + exp(logvar_t / 2) eps_t; kl = sum over t <= length of KL terms."""
+    NLL(x_j | m_t) with m_t = mean_t + exp(logvar_t / 2) eps_t; kl = sum over t <= length of KL terms.
+    With `vae_subsample_elbos` / `vae_subsample_decodes` > 0 the sums run instead over the t (and j)
+    of `subsample_indices(config, key, length)`, summed without rescaling, as the reference's options
+    of those names (its MuJoCo configs use 50 / 50)."""
     cfg = vae.config
     seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), batch)  # time-major (L, B, ...)
     mean, logvar = vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)
     m = mean + jnp.exp(0.5 * logvar) * eps  # (L + 1, B, D)
-    decoded = jax.tree.map(lambda x: x[None], seq)  # decode axis j after the ELBO axis t
-    prediction = vae.apply(params, m[:, None], decoded.obs, decoded.action, decoded.next_obs, method=VAE.decode)
-    per_pair = nll(cfg, vae.discrete, prediction, decoded.reward, decoded.next_obs)  # (L + 1, L, B)
-    valid = seq.valid.astype(per_pair.dtype)  # (L, B)
+    kl = kl_terms(mean, logvar)  # (L + 1, B)
+    valid = seq.valid.astype(m.dtype)  # (L, B)
     elbo_valid = jnp.concatenate([jnp.ones_like(valid[:1]), valid], axis=0)  # t <= length
+    decoded = seq
+    if cfg.vae_subsample_elbos or cfg.vae_subsample_decodes:
+        t, j = subsample_indices(cfg, key, jnp.sum(seq.valid, axis=0))
+        if t is not None:
+            m, kl, elbo_valid = _take(m, t), _take(kl, t), jnp.ones(t.shape, m.dtype)
+        if j is not None:
+            decoded = jax.tree.map(lambda x: _take(x, j), seq)
+            valid = jnp.ones(j.shape, m.dtype)
+    decoded = jax.tree.map(lambda x: x[None], decoded)  # decode axis j after the ELBO axis t
+    prediction = vae.apply(params, m[:, None], decoded.obs, decoded.action, decoded.next_obs, method=VAE.decode)
+    per_pair = nll(cfg, vae.discrete, prediction, decoded.reward, decoded.next_obs)  # (T, J, B)
     reconstruction = jnp.einsum("tjb,tb,jb->b", per_pair, elbo_valid, valid)
-    kl = jnp.sum(kl_terms(mean, logvar) * elbo_valid, axis=0)
-    return reconstruction, kl
+    return reconstruction, jnp.sum(kl * elbo_valid, axis=0)
 
 
 def elbo_loss(vae: VAE, params, batch: TrialRecord, key: jax.Array):
     """The negative ELBO averaged over trials, and its parts."""
     B, L = batch.reward.shape[:2]
     eps = jax.random.normal(key, (L + 1, B, vae.config.latent_dim))
-    reconstruction, kl = elbo_terms(vae, params, batch, eps)
+    reconstruction, kl = elbo_terms(vae, params, batch, eps, jax.random.fold_in(key, 1))
     loss = jnp.mean(reconstruction + vae.config.kl_weight * kl)
     return loss, {"vae_loss": loss, "vae_reconstruction": reconstruction.mean(), "vae_kl": kl.mean()}
 
