@@ -38,12 +38,12 @@ from hyperjax.train import make_train  # noqa: E402
 
 ENV_ID = {"ant_dir": "ant_dir", "cheetah_dir": "cheetah_dir", "walker": "walker_params",
           "humanoid_dir": "humanoid_dir"}
-# brax's own PPO settings for these robots (brax/training/learner.py, the published Colab)
+# brax's own PPO settings for these robots (its published Colab), with budgets cut to a few evaluation epochs
 BRAX_PPO = {
-    "ant": dict(num_timesteps=20_000_000, episode_length=1000, num_envs=4096, batch_size=2048, num_minibatches=32,
+    "ant": dict(num_timesteps=6_000_000, episode_length=1000, num_envs=4096, batch_size=2048, num_minibatches=32,
                 unroll_length=5, num_updates_per_batch=4, learning_rate=3e-4, entropy_cost=1e-2, discounting=0.97,
                 reward_scaling=10, normalize_observations=True),
-    "halfcheetah": dict(num_timesteps=10_000_000, episode_length=1000, num_envs=4096, batch_size=512,
+    "halfcheetah": dict(num_timesteps=3_000_000, episode_length=1000, num_envs=4096, batch_size=512,
                         num_minibatches=32, unroll_length=20, num_updates_per_batch=8, learning_rate=3e-4,
                         entropy_cost=1e-3, discounting=0.95, reward_scaling=1, normalize_observations=True),
 }
