@@ -47,18 +47,19 @@ CASES = [
 ]
 
 
-def host_overhead(checkpoint_every: int) -> dict:
-    """Logging + checkpointing time between chunks, as a fraction of training time (grid_rl2, 1 seed)."""
+def host_overhead(overrides: list[str]) -> dict:
+    """A whole `grid_rl2` run (1 seed, 4e6 frames, ~100 chunks) through the host loop: logging (CSV,
+    TensorBoard, progress) and orbax checkpoints, with `overrides` for the checkpoint policy."""
     import tempfile
     from pathlib import Path
 
     from hyperjax.runner import run
 
-    config = apply_overrides(experiments.get("grid_rl2"), ["frames=1e6", "updates_per_chunk=2",
-                                                           f"checkpoint_every={checkpoint_every}"])
+    config = apply_overrides(experiments.get("grid_rl2"), overrides)
     with tempfile.TemporaryDirectory() as d:
         s = run("grid_rl2", config, 1, Path(d) / "run", progress=False)
-    return {"chunks": config.num_chunks, "host": s["host_seconds"], "total": s["host_seconds"] + s["train_seconds"]}
+    return {"chunks": config.num_chunks, "host": s["host_seconds"], "train": s["train_seconds"],
+            "total": s["host_seconds"] + s["train_seconds"], "saves": s["checkpoints_saved"]}
 
 
 def main():
@@ -72,14 +73,16 @@ def main():
         r = measure(name, overrides, seeds)
         print(f"  {label:60s} {r['sps']:>12,.0f} env-steps/s   compile {r['compile_s']:5.1f} s", flush=True)
     if not args.only:
-        # orbax writes asynchronously, so its cost shows partly as slower chunks: compare whole loop times
-        print("host overhead of logging (CSV, TensorBoard, progress) and orbax checkpoints, grid_rl2, 1 seed:")
-        base = host_overhead(10**6)  # one checkpoint, at the end
-        for every in (10, 1):
-            r = host_overhead(every)
-            print(f"  checkpoint every {every:2d} of {r['chunks']} chunks: loop {r['total']:.1f} s vs "
-                  f"{base['total']:.1f} s with one checkpoint (+{100 * (r['total'] / base['total'] - 1):.1f}%); "
-                  f"time in logging+saving {100 * r['host'] / r['total']:.1f}%", flush=True)
+        # orbax writes asynchronously, so part of its cost shows as slower chunks: compare whole loop times too
+        print("host overhead of logging and checkpoints, grid_rl2 1 seed 4e6 frames (target < 5% of training):")
+        base = host_overhead(["checkpoint_every=1000000"])  # one checkpoint, at the end
+        for label, overrides in (("default (every 10 chunks, >= 30 s apart)", []),
+                                 ("every chunk (checkpoint_every=1, checkpoint_min_seconds=0)",
+                                  ["checkpoint_every=1", "checkpoint_min_seconds=0"])):
+            r = host_overhead(overrides)
+            print(f"  {label}: {r['chunks']} chunks, {r['saves']} saves; logging+saving "
+                  f"{100 * r['host'] / r['train']:.1f}% of training time; loop {r['total']:.1f} s vs "
+                  f"{base['total']:.1f} s with one save ({100 * (r['total'] / base['total'] - 1):+.1f}%)", flush=True)
 
 
 if __name__ == "__main__":

@@ -19,7 +19,8 @@ from hyperjax.runner import RunError, read_metrics, run
 from hyperjax.train import Trainer, make_train
 
 TINY = Config(env="grid_world", frames=6 * 2 * 8 * 60, num_envs=8, num_steps=60, gru_size=8, base_size="XS",
-              num_minibatches=2, updates_per_chunk=2, checkpoint_every=1, description="tiny")
+              num_minibatches=2, updates_per_chunk=2, checkpoint_every=1, checkpoint_min_seconds=0,
+              description="tiny")
 
 
 def restore_final(out):

@@ -83,7 +83,8 @@ class Config:
     normalise_latent: bool = True
 
     # --- host loop ---
-    checkpoint_every: int = 10  # chunks between checkpoints
+    checkpoint_every: int = 10  # chunks between checkpoints ...
+    checkpoint_min_seconds: float = 30.0  # ... but at most one per this many seconds (the last one always)
     description: str = field(default="", compare=False)
 
     # derived -------------------------------------------------------------------------
@@ -127,6 +128,8 @@ class Config:
                      "num_minibatches", "latent_embedding_dim", "embed_dim", "checkpoint_every"):
             if getattr(self, name) <= 0:
                 bad(name, "must be positive")
+        if self.checkpoint_min_seconds < 0:
+            bad("checkpoint_min_seconds", "must be 0 or more")
         for name in ("lr", "vae_lr", "max_grad_norm", "adam_eps"):
             if not getattr(self, name) > 0:
                 bad(name, "must be positive")

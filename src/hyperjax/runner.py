@@ -4,8 +4,9 @@ All side effects of a run live here. A run is a batch of *members* — seeds, cr
 learning rates when sweeping — trained by one jitted, vmapped call per chunk. Between chunks
 the loop pulls a few scalars per member to the host, updates the progress bar, appends a row
 to `metrics.csv` (and TensorBoard), and saves a checkpoint of the whole state every
-`checkpoint_every` chunks and at the end. Ctrl-C finishes the chunk in flight, saves, and
-exits; `--resume` continues from the latest checkpoint with identical results.
+`checkpoint_every` chunks (but not within `checkpoint_min_seconds` of the previous one, so that
+saving stays a small share of training however short the chunks) and at the end. Ctrl-C
+finishes the chunk in flight, saves, and exits; `--resume` continues from the latest checkpoint with identical results.
 """
 
 from __future__ import annotations
@@ -230,6 +231,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     bar = tqdm(total=config.total_frames, initial=start_chunk * frames_per_chunk, unit="frames",
                disable=not progress, dynamic_ncols=True, desc=experiment, unit_scale=True)
     chunk, host_seconds = start_chunk, 0.0  # host_seconds: logging + checkpointing between chunks
+    last_save, saves = time.perf_counter(), 0
     try:
         with _StopOnSigint() as stop:
             while chunk < config.num_chunks:
@@ -252,8 +254,10 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                           sps=sps, train_seconds=train_seconds)
                 bar.update(frames_per_chunk)
                 bar.set_postfix(ret=f"{np.nanmean(returns):.2f}", sps=f"{sps:,.0f}")
-                if chunk % config.checkpoint_every == 0 or chunk == config.num_chunks or stop.requested:
+                due = chunk % config.checkpoint_every == 0 and t_host - last_save >= config.checkpoint_min_seconds
+                if due or chunk == config.num_chunks or stop.requested:
                     ckpt.save(chunk, state)
+                    last_save, saves = time.perf_counter(), 0
                 host_seconds += time.perf_counter() - t_host
                 if stop.requested and chunk < config.num_chunks:
                     raise RunInterrupted(f"interrupted after chunk {chunk} of {config.num_chunks}; checkpoint "
@@ -285,6 +289,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         "compile_seconds": compile_seconds,
         "train_seconds": train_seconds,
         "host_seconds": host_seconds,
+        "checkpoints_saved": saves,
         "wall_seconds": time.perf_counter() - wall_start,
         "resumed_from_chunk": start_chunk if resume else None,
         "jax_version": jax.__version__,
