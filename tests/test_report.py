@@ -35,8 +35,8 @@ def test_split_name():
     assert split_name("other") is None
 
 
-def fake_run(root, experiment, per_seed):
-    d = root / experiment
+def fake_run(root, experiment, per_seed, config=None, folder=None):
+    d = root / (folder or experiment)
     d.mkdir(parents=True)
     frames = [1000, 2000]
     cols = [f"return_seed_{i}" for i in range(len(per_seed))]
@@ -44,7 +44,7 @@ def fake_run(root, experiment, per_seed):
     for c, f in enumerate(frames):
         lines.append(f"{c},{f},0,0," + ",".join(str(x * (c + 1) / 2) for x in per_seed))
     (d / "metrics.csv").write_text("\n".join(lines) + "\n")
-    (d / "config.json").write_text(json.dumps({"experiment": experiment}))
+    (d / "config.json").write_text(json.dumps({"experiment": experiment, **(config or {})}))
     (d / "summary.json").write_text(json.dumps({
         "experiment": experiment, "frames": 2000, "lrs": [1e-3], "device": "cpu:cpu",
         "return_per_member": {f"seed_{i}": x for i, x in enumerate(per_seed)}}))
@@ -59,3 +59,22 @@ def test_report_writes_table_beside_paper(tmp_path):
     assert "| HN Kaiming | 30.2 ± 0.4 | 32.1 ± 1.2 |" in md
     assert (tmp_path / "out" / "curves.png").stat().st_size > 0
     assert (tmp_path / "out" / "table1.png").stat().st_size > 0
+
+
+def test_scaling_plot_over_base_sizes_and_table_keeps_the_registered_size(tmp_path):
+    from hyperjax import experiments
+    from hyperjax.report import load_runs, scaling_points, table1
+
+    for size, per_seed in (("XS", [36.0, 36.4]), ("M", [30.0, 31.0]), ("XL", [33.0, 34.0])):
+        config = experiments.get("grid_bias").replace(base_size=size).to_dict()
+        fake_run(tmp_path / "runs", "grid_bias", per_seed, config, folder=f"grid_bias_{size}")
+    runs = load_runs(tmp_path / "runs")
+    points = scaling_points(runs)["grid"]["bias"]
+    assert [p[0] for p in points] == ["XS", "M", "XL"]
+    totals = [p[1] for p in points]
+    assert totals == sorted(totals) and totals[0] > 10_000  # a hypernetwork of XS already has 10^4+ parameters
+    assert points[1][2:] == (30.5, 0.5)
+    _, _, _, cells = table1(runs)
+    assert cells[("bias", "grid")].config["base_size"] == "XS"  # grid_bias is registered at XS
+    report(tmp_path / "runs", tmp_path / "out")
+    assert (tmp_path / "out" / "scaling.png").stat().st_size > 0

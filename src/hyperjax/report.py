@@ -113,11 +113,26 @@ def _fmt(mean: float, se: float, bold: bool = False) -> str:
     return f"**{s}**" if bold else s
 
 
+def _registered_size(run: Run) -> str | None:
+    from hyperjax import experiments
+
+    try:
+        return experiments.get(run.experiment).base_size
+    except Exception:  # an experiment no longer registered
+        return None
+
+
 def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
-    """Markdown of Table 1 (ours | paper per env); returns (markdown, methods, envs, cells)."""
+    """Markdown of Table 1 (ours | paper per env); returns (markdown, methods, envs, cells).
+
+    Where an experiment ran at several base sizes (the scaling study), its cell is the run at the
+    experiment's own base size."""
     envs = [e for e in ENVS if any(r.env == e for r in runs)]
     methods = [m for m in METHOD_NAMES if any(r.method == m for r in runs)]
-    cells: dict[tuple[str, str], Run] = {(r.method, r.env): r for r in runs}
+    cells: dict[tuple[str, str], Run] = {}
+    for r in runs:
+        if (r.method, r.env) not in cells or r.config.get("base_size") == _registered_size(r):
+            cells[(r.method, r.env)] = r
     bolds = {e: bold_set({m: cells[(m, e)].per_seed for m in methods if (m, e) in cells}) for e in envs}
     header = "| method | " + " | ".join(f"{ENV_TITLES[e]} (ours) | {ENV_TITLES[e]} (paper)" for e in envs) + " |"
     lines = [header, "|---|" + "---|---|" * len(envs)]
@@ -183,6 +198,61 @@ def plot_curves(runs: list[Run], envs: list[str], out: Path) -> None:
     plt.close(fig)
 
 
+def scaling_points(runs: list[Run]) -> dict[str, dict[str, list[tuple[str, int, float, float]]]]:
+    """{env: {method: [(base size, total policy parameters, mean, s.e.), ...]}} for every (env, method)
+    that ran at two or more base sizes, ordered by size."""
+    from hyperjax.config import BASE_SIZE_NAMES, from_dict
+    from hyperjax.networks.counts import parameter_counts
+    from hyperjax.train import make_trial
+
+    groups: dict[tuple[str, str], dict[str, Run]] = {}
+    for r in runs:
+        groups.setdefault((r.env, r.method), {})[r.config.get("base_size")] = r
+    points: dict[str, dict[str, list]] = {}
+    for (env, method), by_size in groups.items():
+        if len(by_size) < 2:
+            continue
+        rows = []
+        for size in sorted(by_size, key=BASE_SIZE_NAMES.index):
+            r = by_size[size]
+            config = from_dict(r.config)
+            trial = make_trial(config)
+            latent = 2 * config.latent_dim if config.encoder == "varibad" else config.gru_size
+            total = parameter_counts(config, trial.obs_dim, trial.action_dim, discrete=trial.discrete,
+                                     latent_input_dim=latent)["total"]
+            rows.append((size, total, *mean_se(r.per_seed)))
+        points.setdefault(env, {})[method] = rows
+    return points
+
+
+def plot_scaling(points: dict, out: Path) -> None:
+    """Return vs base size and vs total policy parameters, a row of two panels per environment."""
+    import matplotlib.pyplot as plt
+
+    from hyperjax.config import BASE_SIZE_NAMES
+
+    fig, axes = plt.subplots(len(points), 2, figsize=(9, 3.4 * len(points)), squeeze=False)
+    for (ax_size, ax_params), (env, by_method) in zip(axes, points.items(), strict=True):
+        for method, rows in by_method.items():
+            sizes, totals, means, ses = zip(*rows, strict=True)
+            label = METHOD_NAMES.get(method, method)
+            x = [BASE_SIZE_NAMES.index(s) for s in sizes]
+            ax_size.errorbar(x, means, yerr=ses, marker="o", capsize=3, label=label)
+            ax_params.errorbar(totals, means, yerr=ses, marker="o", capsize=3, label=label)
+        ax_size.set_xticks(range(len(BASE_SIZE_NAMES)), BASE_SIZE_NAMES)
+        ax_size.set_xlabel("base network size")
+        ax_params.set_xscale("log")
+        ax_params.set_xlabel("total policy parameters")
+        for ax in (ax_size, ax_params):
+            ax.set_title(ENV_TITLES[env])
+            ax.set_ylabel("return (last 1%)")
+            ax.grid(alpha=0.3)
+        ax_params.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+    plt.close(fig)
+
+
 def report(root: Path, out: Path) -> Path:
     import matplotlib
 
@@ -196,4 +266,7 @@ def report(root: Path, out: Path) -> Path:
     rows = [[c.strip() for c in line.strip("|").split("|")] for line in md.split("\n\n")[0].splitlines()]
     plot_table([rows[0]] + rows[2:], out / "table1.png")
     plot_curves(runs, envs, out / "curves.png")
+    points = scaling_points(runs)
+    if points:
+        plot_scaling(points, out / "scaling.png")
     return out / "table1.md"
