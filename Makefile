@@ -10,11 +10,11 @@ SET    ?=
 
 RUN_ARGS := --seeds $(SEEDS) $(if $(FRAMES),--frames $(FRAMES)) $(if $(OUT),--out $(OUT)) $(if $(SET),--set $(SET))
 
-.PHONY: help install run list report test test-fast bench lint clean
+.PHONY: help install run list report test test-fast notebook notebook-check bench lint clean
 
 help:
 	@echo "make run [EXP=name] [SEEDS=n] [FRAMES=n] [OUT=dir] [SET=\"k=v ...\"]  train an experiment"
-	@echo "make list | test | test-fast | bench | lint | clean"
+	@echo "make list | test | test-fast | notebook [NOTEBOOK_RUN=dir] | notebook-check | bench | lint | clean"
 
 $(BIN)/hyperjax: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,20 @@ test: install
 
 test-fast: install
 	$(BIN)/python -m pytest -q -m "not slow"
+
+# The analysis notebook on a run directory (trained first if missing: grid_bias, one seed, 4e6 frames: 7-12 min on 2 cores)
+NOTEBOOK_RUN ?= runs/grid_bias
+NOTEBOOK_EXP ?= grid_bias
+notebook: install $(NOTEBOOK_RUN)/summary.json
+	@$(BIN)/python -c "import jupyterlab" 2>/dev/null || $(BIN)/pip install -q -e ".[dev,notebook]"
+	HYPERJAX_RUN=$(abspath $(NOTEBOOK_RUN)) $(BIN)/jupyter lab notebooks/analysis.ipynb
+
+$(NOTEBOOK_RUN)/summary.json: | $(BIN)/hyperjax
+	$(BIN)/hyperjax run $(NOTEBOOK_EXP) --out $(NOTEBOOK_RUN)
+
+# Headless: trains a tiny grid_bias run in a temp dir, executes the notebook on it (nbclient); part of `make test`
+notebook-check: install
+	$(BIN)/python -m pytest -q tests/test_analysis.py -k notebook
 
 bench: install
 	$(BIN)/python benchmarks/bench_train.py
