@@ -49,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="learning rates to sweep (vmapped, crossed with seeds), e.g. 3e-3,1e-3,3e-4")
     run.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--devices", type=_positive_int, default=None,
+                     help="local devices to spread members or envs over (default: all)")
     rep = sub.add_parser("report", help="tables and figures of finished runs beside the paper's")
     rep.add_argument("runs", nargs="?", type=Path, default=Path("runs"), help="folder of run directories")
     rep.add_argument("--out", type=Path, default=Path("results/report"))
@@ -93,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / args.experiment
     try:
         summary = run(args.experiment, config, args.seeds, out, lrs=args.lrs, resume=args.resume,
-                      progress=not args.quiet)
+                      progress=not args.quiet, devices=args.devices)
     except (RunError, ConfigError) as e:
         print(f"hyperjax: error: {e}", file=sys.stderr)
         return 2

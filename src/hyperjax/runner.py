@@ -182,14 +182,17 @@ class _StopOnSigint:
 
 
 def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[float] | None = None,
-        resume: bool = False, progress: bool = True) -> dict:
-    """Train `seeds` seeds (x `lrs`) of `config`, vmapped, into the run directory `out`."""
+        resume: bool = False, progress: bool = True, devices: int | None = None) -> dict:
+    """Train `seeds` seeds (x `lrs`) of `config`, vmapped, into the run directory `out`, on the first
+    `devices` local devices (None: all; see parallel.py for how the state is split)."""
     from tqdm import tqdm
 
+    from hyperjax import parallel
     from hyperjax.checkpoint import Checkpointer
     from hyperjax.metrics_log import MetricsLog
 
     out = Path(out)
+    device_list = parallel.pick_devices(devices)
     if resume:
         saved = read_config(out)
         if saved.get("experiment") != experiment:
@@ -219,8 +222,11 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
             raise RunError(f"checkpoint {start_chunk} in {out / 'checkpoints'} cannot be restored "
                            f"({type(e).__name__}); it may be corrupted") from None
 
+    shardings = parallel.state_shardings(state, device_list, members.size, config.num_envs)
+    state = jax.device_put(state, shardings)
     t0 = time.perf_counter()
-    chunk_fn = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0).lower(state).compile()
+    chunk_fn = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0, out_shardings=(
+        shardings, parallel.replicated(device_list))).lower(state).compile()
     compile_seconds = time.perf_counter() - t0
     finite_fn = jax.jit(lambda s: _all_finite(s.params))
 
@@ -294,6 +300,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         "resumed_from_chunk": start_chunk if resume else None,
         "jax_version": jax.__version__,
         "device": device_name(),
+        "devices": len(device_list),
         "cpu_count": os.cpu_count(),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

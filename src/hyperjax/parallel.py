@@ -1,0 +1,61 @@
+"""Data parallelism over local devices with JAX's own sharding (a `Mesh` and `NamedSharding`s).
+
+A run's state is vmapped over members (seeds x learning rates); inside each member the
+environments form the batch axis. `shard_state` lays the state out on a one-axis mesh of
+`devices`, and the same jitted chunk then runs SPMD: XLA partitions it and inserts the
+collectives (gradient sums over the env axis, gathers for the PPO minibatches), so the results
+are those of one device up to the order of float reductions.
+
+* members divisible by the device count: the member axis is split, each device trains whole
+  seeds and nothing crosses devices (the efficient case for sweeps);
+* otherwise the env axis of every member is split (`num_envs` must divide evenly): the
+  per-env parts of the state (`TrainState.env`, the VAE's trials in progress) are sharded,
+  parameters, optimiser and normaliser states and the VAE's trial buffer are replicated.
+
+Multi-host runs call `jax.distributed.initialize()` first; `jax.devices()` then spans hosts.
+"""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from hyperjax.config import ConfigError
+
+AXIS = "devices"
+
+
+def pick_devices(count: int | None) -> list:
+    """The first `count` devices (None: all of them); ConfigError if there are fewer."""
+    devices = jax.devices()
+    if count is None:
+        return devices
+    if not 1 <= count <= len(devices):
+        raise ConfigError(f"invalid value for --devices={count}: this machine has {len(devices)} "
+                          f"{devices[0].platform} device(s)")
+    return devices[:count]
+
+
+def _per_env(path) -> bool:
+    """Leaves with an env axis after the member axis: `TrainState.env` and the VAE's recording/position."""
+    names = [getattr(k, "name", None) for k in path]
+    return names[:1] == ["env"] or names[:2] in (["vae", "recording"], ["vae", "position"])
+
+
+def state_shardings(state, devices: list, members: int, num_envs: int):
+    """NamedShardings for every leaf of the vmapped `TrainState` `state` (see the module docstring)."""
+    mesh = Mesh(np.asarray(devices), (AXIS,))
+    n = len(devices)
+    if members % n == 0:
+        return jax.tree.map(lambda _: NamedSharding(mesh, P(AXIS)), state)
+    if num_envs % n:
+        raise ConfigError(f"invalid value for --devices={n}: it must divide the members ({members}) or "
+                          f"num_envs ({num_envs})")
+    return jax.tree_util.tree_map_with_path(
+        lambda path, _: NamedSharding(mesh, P(None, AXIS) if _per_env(path) else P()), state)
+
+
+def replicated(devices: list) -> NamedSharding:
+    return NamedSharding(Mesh(np.asarray(devices), (AXIS,)), P())
