@@ -39,3 +39,18 @@ def test_rl2_learns_grid_world_well_above_random():
     assert -6.0 < random_return < -3.0  # a random walk rarely sits on the goal
     assert final > random_return + 10.0  # measured 9.4 vs random -4.8 (jax 0.10.2, 2-core CPU)
 
+
+
+@pytest.mark.slow
+def test_varibad_hypernetwork_bias_hyperinit_learns_grid_world():
+    """The paper's method (`grid_bias`: VariBAD + hypernetwork, Bias-HyperInit, lr 1e-4), 6e5 frames."""
+    config = apply_overrides(experiments.get("grid_bias"), ["frames=600000", "updates_per_chunk=10"])
+    trainer = make_train(config)
+    _, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0))
+    returns = chunk_returns(metrics)
+    random_return = random_policy_return(config)
+    final = float(np.nanmean(returns[-2:]))
+    print(f"random policy {random_return:.2f}; grid_bias first chunk {returns[0]:.2f}, last chunks {final:.2f}")
+    # measured 4.90 vs random -4.79 (jax 0.10.2, 2-core CPU); the 5 seeds of the full run were at 4.4-7.3
+    # after 5.8e5 frames
+    assert final > random_return + 6.0
