@@ -2,7 +2,12 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-EXP    ?= grid_rl2
+# `make run` alone: the paper's method (VariBAD + hypernetwork, Bias-HyperInit) at a budget of a few
+# minutes on 2 cores; `make run EXP=name` runs that experiment at its own budget
+ifeq ($(origin EXP),undefined)
+EXP    := grid_bias
+FRAMES ?= 2e6
+endif
 SEEDS  ?= 1
 FRAMES ?=
 OUT    ?=
@@ -14,6 +19,7 @@ RUN_ARGS := --seeds $(SEEDS) $(if $(FRAMES),--frames $(FRAMES)) $(if $(OUT),--ou
 
 help:
 	@echo "make run [EXP=name] [SEEDS=n] [FRAMES=n] [OUT=dir] [SET=\"k=v ...\"]  train an experiment"
+	@echo "         (default: EXP=grid_bias FRAMES=2e6, the paper's method in a few minutes)"
 	@echo "make list | test | test-fast | notebook [NOTEBOOK_RUN=dir] | notebook-check | bench | lint | clean"
 
 $(BIN)/hyperjax: pyproject.toml

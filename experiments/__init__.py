@@ -16,4 +16,4 @@ for _module in (grid, grid_rl2, mujoco):
             raise ValueError(f"experiment {_name!r} defined twice")
         EXPERIMENTS[_name] = _config.validate()
 
-DEFAULT = "grid_rl2"
+DEFAULT = "grid_bias"  # what `make run` trains (at 2e6 frames)
