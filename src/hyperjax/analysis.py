@@ -197,7 +197,7 @@ def embed(trainer: Trainer, state: TrainState, latent: jax.Array) -> jax.Array:
     """The hypernetwork's input e for the encoder's `latent (..., L)`: normalised as in training, then the
     policy's latent encoder (Linear -> tanh, networks/policy.py)."""
     layer = _policy_params(state)["latent_encoder"]
-    return jnp.tanh(trainer._policy_latent(state, latent) @ layer["kernel"] + layer["bias"])
+    return jnp.tanh(trainer.policy_latent(state, latent) @ layer["kernel"] + layer["bias"])
 
 
 def _generate(architecture: str, theta, e: jax.Array):
@@ -279,16 +279,15 @@ def _play(trainer: Trainer, state: TrainState, tasks, key: jax.Array, steps: int
 
     def step(carry, k):
         trial_state, obs, prev_action, prev_reward, start, hidden, ended = carry
-        x = trainer._policy_input(state.obs_stats, StepInput(obs, prev_action, prev_reward, start))
-        hidden, latent = trainer._encode(state, hidden, x)
-        actor_out, _ = trainer._act(state, state.params, x.obs, latent)
+        hidden, latent, actor_out, _ = trainer.policy_step(state, hidden, StepInput(obs, prev_action, prev_reward,
+                                                                                      start))
         if greedy:
             action = jnp.argmax(actor_out, axis=-1) if trial.discrete else actor_out
         else:
             action = dist.sample(k, actor_out, log_std, trial.discrete)
         env_action = action if trial.discrete else jnp.clip(action, -1.0, 1.0)
         trial_state, ts = step_fn(trial_state, env_action)
-        hidden = trainer._observe(state, hidden, env_action, ts.reward, ts.next_obs, ts.done)
+        hidden = trainer.observe(state, hidden, env_action, ts.reward, ts.next_obs, ts.done)
         zero_if_done = lambda v: jnp.where(ts.done.reshape(ts.done.shape + (1,) * (v.ndim - 1)), 0, v)
         record = {"obs": obs, "next_obs": ts.next_obs, "action": env_action, "reward": ts.reward,
                   "episode_done": ts.episode_done, "in_trial": ~ended, "latent": latent,

@@ -8,7 +8,7 @@
 One update = rollout (lax.scan over `num_steps` vmapped env steps) -> GAE -> PPO epochs x
 recurrent minibatches (lax.scans) [-> VariBAD: `vae_updates` VAE steps on its trial buffer].
 The encoder-specific parts are three small methods: `_encode` (the latent before acting),
-`_observe` (the encoder state after the env step) and `_policy_out` in the loss — RL2 re-unrolls
+`observe` (the encoder state after the env step) and `_policy_out` in the loss — RL2 re-unrolls
 its GRU there (the RL loss trains it); VariBAD uses the latents stored in the rollout, so no RL
 gradient reaches its encoder. Everything a run needs lives in `TrainState`, a pytree,
 so `jax.vmap` sweeps seeds (and learning rates: `init(key, lr)`), and checkpoints hold it
@@ -119,7 +119,8 @@ class Trainer:
     def _policy_input(self, stats, x: StepInput) -> StepInput:
         return x._replace(obs=self._norm_obs(stats, x.obs))
 
-    def _policy_latent(self, state: TrainState, latent):
+    def policy_latent(self, state: TrainState, latent):
+        """The latent as the policy's latent encoder receives it (VariBAD: normalised)."""
         if self.vae is not None and self.config.normalise_latent:
             return normalise(state.latent_stats, latent)
         return latent
@@ -132,7 +133,18 @@ class Trainer:
         mean, logvar = self.vae.apply(state.vae.params, h, method=varibad.VAE.latent)  # q_t; prior at trial start
         return h, jax.lax.stop_gradient(jnp.concatenate([mean, logvar], axis=-1))
 
-    def _observe(self, state: TrainState, h, action, reward, next_obs, done):
+    def policy_step(self, state: TrainState, hidden, x: StepInput):
+        """One step of the agent on raw inputs `x` (batch `(E, ...)`): -> (hidden, latent, actor_out, value).
+
+        `hidden` is the encoder state before step t; the returned one has folded in what the policy needs
+        to act at t (RL2), and `latent` is what the policy received. The rollout and `hyperjax.analysis`
+        both act through this."""
+        x = self._policy_input(state.obs_stats, x)
+        hidden, latent = self._encode(state, hidden, x)
+        actor_out, value = self._act(state, state.params, x.obs, latent)
+        return hidden, latent, actor_out, value
+
+    def observe(self, state: TrainState, h, action, reward, next_obs, done):
         """The encoder state after transition t: VariBAD folds (a_t, r_t, s_{t+1}) in, zero where the trial ended."""
         if self.vae is None:
             return h
@@ -140,7 +152,7 @@ class Trainer:
         return jnp.where(done[:, None], 0.0, h)
 
     def _act(self, state: TrainState, params, obs, latent):
-        return self.agent.apply(params, obs, self._policy_latent(state, latent), method=Agent.act)
+        return self.agent.apply(params, obs, self.policy_latent(state, latent), method=Agent.act)
 
     def _rollout(self, state: TrainState):
         cfg, trial = self.config, self.trial
@@ -149,15 +161,13 @@ class Trainer:
         def env_step(carry, key):
             env, vae = carry
             x = StepInput(env.obs, env.prev_action, env.prev_reward, env.trial_start)
-            x_policy = self._policy_input(state.obs_stats, x)
-            h, latent = self._encode(state, env.hidden, x_policy)
-            actor_out, value = self._act(state, state.params, x_policy.obs, latent)
+            h, latent, actor_out, value = self.policy_step(state, env.hidden, x)
             action = dist.sample(key, actor_out, log_std, trial.discrete)
             logp = dist.log_prob(actor_out, log_std, action, trial.discrete)
             env_action = action if trial.discrete else jnp.clip(action, -1.0, 1.0)
             trial_state, ts = jax.vmap(trial.step)(env.trial_state, env_action)
             done = ts.done
-            h = self._observe(state, h, env_action, ts.reward, ts.next_obs, done)
+            h = self.observe(state, h, env_action, ts.reward, ts.next_obs, done)
             if vae is not None:
                 vae = varibad.record(vae, env.obs, env_action, ts.reward, ts.next_obs, done)
             zero_if_done = lambda v: jnp.where(done.reshape(done.shape + (1,) * (v.ndim - 1)), jnp.zeros_like(v), v)
@@ -178,10 +188,8 @@ class Trainer:
         keys = jax.random.split(state.key, cfg.num_steps + 1)
         (env, vae), (traj, (trial_returns, dones, disc_returns)) = jax.lax.scan(env_step, (state.env, state.vae),
                                                                                 keys[1:])
-        x_last = self._policy_input(state.obs_stats, StepInput(env.obs, env.prev_action, env.prev_reward,
-                                                               env.trial_start))
-        _, latent_last = self._encode(state, env.hidden, x_last)
-        _, last_value = self._act(state, state.params, x_last.obs, latent_last)
+        _, _, _, last_value = self.policy_step(state, env.hidden, StepInput(env.obs, env.prev_action,
+                                                                            env.prev_reward, env.trial_start))
         done_f = dones.astype(jnp.float32)
         episode_stats = {"trial_return_sum": jnp.sum(trial_returns * done_f), "trials": jnp.sum(done_f)}
         return state._replace(env=env, key=keys[0], vae=vae), traj, last_value, disc_returns, episode_stats
