@@ -147,3 +147,13 @@ def test_ctrl_c_checkpoints_and_resumes(tmp_path):
     per_chunk = 2 * 8 * 60  # updates_per_chunk x num_envs x num_steps
     assert list(frames) == [per_chunk * (i + 1) for i in range(len(frames))]  # no gap, no duplicate
     assert frames[-1] == (40000 // 480) // 2 * per_chunk
+
+
+def test_checkpoints_every_k_chunks_but_not_within_min_seconds(tmp_path):
+    every = run("tiny", TINY, 1, tmp_path / "every", progress=False)
+    assert every["checkpoints_saved"] == TINY.num_chunks == 6
+    spaced = run("tiny", TINY.replace(checkpoint_min_seconds=3600), 1, tmp_path / "spaced", progress=False)
+    assert spaced["checkpoints_saved"] == 1  # only the final one
+    ck = Checkpointer(tmp_path / "spaced" / "checkpoints")
+    assert ck.latest_step() == TINY.num_chunks
+    ck.close()

@@ -263,7 +263,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                 due = chunk % config.checkpoint_every == 0 and t_host - last_save >= config.checkpoint_min_seconds
                 if due or chunk == config.num_chunks or stop.requested:
                     ckpt.save(chunk, state)
-                    last_save, saves = time.perf_counter(), 0
+                    last_save, saves = time.perf_counter(), saves + 1
                 host_seconds += time.perf_counter() - t_host
                 if stop.requested and chunk < config.num_chunks:
                     raise RunInterrupted(f"interrupted after chunk {chunk} of {config.num_chunks}; checkpoint "
