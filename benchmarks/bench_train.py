@@ -62,6 +62,30 @@ def host_overhead(overrides: list[str]) -> dict:
             "total": s["host_seconds"] + s["train_seconds"], "saves": s["checkpoints_saved"]}
 
 
+def save_seconds(name: str, repeats: int = 5) -> float:
+    """Median seconds of one orbax save of a 1-seed `name` state, waiting for its async write to finish."""
+    import statistics
+    import tempfile
+    from pathlib import Path
+
+    import jax.numpy as jnp
+
+    from hyperjax.checkpoint import Checkpointer
+
+    trainer = make_train(experiments.get(name))
+    state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.PRNGKey(0), 1), jnp.full(1, 1e-3))
+    times = []
+    with tempfile.TemporaryDirectory() as d:
+        ck = Checkpointer(Path(d) / "checkpoints")
+        for step in range(1, repeats + 1):
+            t0 = time.perf_counter()
+            ck.save(step, state)
+            ck.manager.wait_until_finished()
+            times.append(time.perf_counter() - t0)
+        ck.close()
+    return statistics.median(times)
+
+
 def main():
     parser = argparse.ArgumentParser()
     parser.add_argument("--only", default=None, help="substring of the case label to run")
@@ -74,6 +98,12 @@ def main():
         print(f"  {label:60s} {r['sps']:>12,.0f} env-steps/s   compile {r['compile_s']:5.1f} s", flush=True)
     if not args.only:
         # orbax writes asynchronously, so part of its cost shows as slower chunks: compare whole loop times too
+        floor = experiments.get("grid_rl2").checkpoint_min_seconds
+        for name in ("grid_rl2", "grid_bias"):
+            t = save_seconds(name)
+            print(f"one checkpoint of {name} (1 seed), async write included: {t:.2f} s -> at most one per "
+                  f"{floor:.0f} s bounds saving at {100 * t / floor:.1f}% of training even if it stalled training",
+                  flush=True)
         print("host overhead of logging and checkpoints, grid_rl2 1 seed 4e6 frames (target < 5% of training):")
         base = host_overhead(["checkpoint_every=1000000"])  # one checkpoint, at the end
         for label, overrides in (("default (every 10 chunks, >= 30 s apart)", []),
