@@ -15,12 +15,12 @@ SET    ?=
 
 RUN_ARGS := --seeds $(SEEDS) $(if $(FRAMES),--frames $(FRAMES)) $(if $(OUT),--out $(OUT)) $(if $(SET),--set $(SET))
 
-.PHONY: help install run list report test test-fast notebook notebook-check bench lint clean
+.PHONY: help install run list report test test-fast notebook notebook-check bench bench-gpu lint clean
 
 help:
 	@echo "make run [EXP=name] [SEEDS=n] [FRAMES=n] [OUT=dir] [SET=\"k=v ...\"]  train an experiment"
 	@echo "         (default: EXP=grid_bias FRAMES=2e6, the paper's method in a few minutes)"
-	@echo "make list | test | test-fast | notebook [NOTEBOOK_RUN=dir] | notebook-check | bench | lint | clean"
+	@echo "make list | test | test-fast | notebook [NOTEBOOK_RUN=dir] | notebook-check | bench | bench-gpu | lint | clean"
 
 $(BIN)/hyperjax: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -65,6 +65,12 @@ bench: install
 	$(BIN)/python benchmarks/bench_train.py
 	$(BIN)/python benchmarks/bench_hypernet_apply.py
 	$(BIN)/python benchmarks/bench_envs.py --cpu-small
+
+# on a GPU machine: raw env vs our training vs Brax PPO, compile, peak memory (benchmarks/bench_gpu.py);
+# on the project's device machine (no package registry) run instead:
+#   source benchmarks/device_setup.sh && python3 benchmarks/bench_gpu.py
+bench-gpu: install
+	$(BIN)/python benchmarks/bench_gpu.py
 
 lint: install
 	$(BIN)/ruff check src envs experiments tests benchmarks
