@@ -152,7 +152,7 @@ def learning_curve(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
 
 def task_set(run: Run, n: int = 8, key: jax.Array | None = None):
     """Tasks worth comparing, batched (leaves (B, ...)): every Grid-World goal; both directions of
-    Cheetah-Dir and Ant-Dir; else `n` tasks drawn from the task distribution."""
+    Cheetah-Dir and Ant-Dir (its two angles); else `n` tasks drawn from the task distribution."""
     env = run.trainer.trial.env
     name = run.config.env
     if name == "grid_world":
@@ -166,7 +166,7 @@ def task_set(run: Run, n: int = 8, key: jax.Array | None = None):
     if name == "ant_dir":
         from hyperjax_envs.mujoco.ant_dir import AntDirTask
 
-        return AntDirTask(angle=jnp.asarray([1.0, -1.0]))
+        return AntDirTask(angle=jnp.asarray([0.0, jnp.pi] if env.forward_backward else [1.0, -1.0]))
     key = jax.random.PRNGKey(0) if key is None else key
     return jax.vmap(env.sample_task)(jax.random.split(key, n))
 

@@ -115,10 +115,11 @@ def _fmt(mean: float, se: float, bold: bool = False) -> str:
 
 def _registered_size(run: Run) -> str | None:
     from hyperjax import experiments
+    from hyperjax.config import ConfigError
 
     try:
         return experiments.get(run.experiment).base_size
-    except Exception:  # an experiment no longer registered
+    except ConfigError:  # an experiment no longer registered
         return None
 
 
@@ -201,6 +202,7 @@ def plot_curves(runs: list[Run], envs: list[str], out: Path) -> None:
 def scaling_points(runs: list[Run]) -> dict[str, dict[str, list[tuple[str, int, float, float]]]]:
     """{env: {method: [(base size, total policy parameters, mean, s.e.), ...]}} for every (env, method)
     that ran at two or more base sizes, ordered by size."""
+    from hyperjax.agent import latent_size
     from hyperjax.config import BASE_SIZE_NAMES, from_dict
     from hyperjax.networks.counts import parameter_counts
     from hyperjax.train import make_trial
@@ -217,9 +219,8 @@ def scaling_points(runs: list[Run]) -> dict[str, dict[str, list[tuple[str, int, 
             r = by_size[size]
             config = from_dict(r.config)
             trial = make_trial(config)
-            latent = 2 * config.latent_dim if config.encoder == "varibad" else config.gru_size
             total = parameter_counts(config, trial.obs_dim, trial.action_dim, discrete=trial.discrete,
-                                     latent_input_dim=latent)["total"]
+                                     latent_input_dim=latent_size(config))["total"]
             rows.append((size, total, *mean_se(r.per_seed)))
         points.setdefault(env, {})[method] = rows
     return points

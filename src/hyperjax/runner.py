@@ -6,7 +6,8 @@ the loop pulls a few scalars per member to the host, updates the progress bar, a
 to `metrics.csv` (and TensorBoard), and saves a checkpoint of the whole state every
 `checkpoint_every` chunks (but not within `checkpoint_min_seconds` of the previous one, so that
 saving stays a small share of training however short the chunks) and at the end. Ctrl-C
-finishes the chunk in flight, saves, and exits; `--resume` continues from the latest checkpoint with identical results.
+finishes the chunk in flight, saves, and exits; `--resume` continues from the latest checkpoint
+with identical results.
 """
 
 from __future__ import annotations
