@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Table 1 runs on the GPU machine (issue 7), one experiment after another, each 5 seeds vmapped:
+#
+#   source benchmarks/device_setup.sh
+#   FRAMES=2e7 DEST=$OUT/runs bash benchmarks/reproduce_gpu.sh cheetah_dir_standard cheetah_dir_bias ...
+#
+# Runs train in /tmp (their checkpoints hold the VAE's trial buffer: GBs) with only the final checkpoint
+# saved; what is kept per run is copied to $DEST/<experiment>: summary.json, metrics.csv, config.json,
+# curve.png (what `hyperjax report` reads). Extra config overrides: SET="num_envs=1024 ...".
+set -u
+: "${FRAMES:?set FRAMES, e.g. FRAMES=2e7}" "${DEST:?set DEST, e.g. DEST=\$OUT/runs}"
+SEEDS=${SEEDS:-5}
+mkdir -p "$DEST"
+for exp in "$@"; do
+  run=/tmp/hyperjax_runs/$exp
+  rm -rf "$run"
+  python3 -m hyperjax.cli run "$exp" --seeds "$SEEDS" --frames "$FRAMES" --out "$run" --quiet \
+    --set checkpoint_every=1000000 ${SET:-} 2>&1 | grep -v Warning | tail -3
+  mkdir -p "$DEST/$exp"
+  cp "$run"/{summary.json,metrics.csv,config.json,curve.png} "$DEST/$exp/" 2>/dev/null
+  rm -rf "$run/checkpoints"
+done
