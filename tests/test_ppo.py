@@ -47,3 +47,37 @@ def test_running_stats_match_numpy_over_batches():
         stats = update_stats(stats, jnp.asarray(batch))
     np.testing.assert_allclose(stats.mean, data.mean(0), rtol=1e-3)
     np.testing.assert_allclose(stats.var, data.var(0), rtol=1e-3)
+
+
+def _value_loss_numpy(new_v, old_v, ret, clip, kind):
+    def huber(x):  # torch's smooth L1 with beta 1
+        return np.where(np.abs(x) < 1, 0.5 * x ** 2, np.abs(x) - 0.5)
+    l = huber if kind == "huber" else np.square
+    v_clipped = old_v + np.clip(new_v - old_v, -clip, clip)
+    return 0.5 * np.maximum(l(new_v - ret), l(v_clipped - ret)).mean()
+
+
+def test_clipped_value_loss_mse_and_huber_match_numpy():
+    from hyperjax.ppo.loss import ppo_loss
+
+    rng = np.random.default_rng(2)
+    shape = (40, 3)
+    new_v, old_v = rng.normal(size=shape), rng.normal(size=shape)
+    ret = rng.normal(scale=3.0, size=shape)  # errors on both sides of the Huber kink
+    zeros = jnp.zeros(shape)
+    got = {}
+    for kind in ("mse", "huber"):
+        _, parts = ppo_loss(zeros, zeros, jnp.asarray(rng.normal(size=shape)), jnp.asarray(new_v), jnp.asarray(old_v),
+                            jnp.asarray(ret), zeros, clip_eps=0.1, value_coef=0.5, entropy_coef=0.0, value_loss=kind)
+        got[kind] = float(parts["value_loss"])
+        np.testing.assert_allclose(got[kind], _value_loss_numpy(new_v, old_v, ret, 0.1, kind), rtol=1e-5)
+    assert got["huber"] < got["mse"]  # large errors count linearly
+
+
+def test_value_loss_choice_is_validated():
+    import pytest
+
+    from hyperjax.config import Config, ConfigError
+
+    with pytest.raises(ConfigError, match="value_loss"):
+        Config(value_loss="l1").validate()

@@ -73,6 +73,7 @@ class Config:
     num_minibatches: int = 4
     clip_eps: float = 0.05
     value_coef: float = 0.5
+    value_loss: str = "mse"  # mse | huber (smooth L1, delta 1: VariBAD's default; both clipped)
     entropy_coef: float = 0.01
     gamma: float = 0.95
     gae_lambda: float = 0.95
@@ -150,6 +151,8 @@ class Config:
             bad("init", f"{self.architecture} supports {', '.join(SCHEMES[self.architecture])}")
         if self.base_size not in BASE_SIZE_NAMES:
             bad("base_size", f"choose one of {', '.join(BASE_SIZE_NAMES)}")
+        if self.value_loss not in ("mse", "huber"):
+            bad("value_loss", "choose mse or huber")
         if self.decoder not in ("reward", "state"):
             bad("decoder", "choose reward or state")
         if self.num_envs % self.num_minibatches:

@@ -211,7 +211,8 @@ class Trainer:
         new_logp = dist.log_prob(actor_out, log_std, mb.action, trial.discrete)
         ent = dist.entropy(actor_out, log_std, trial.discrete)
         return ppo_loss(new_logp, mb.log_prob, advantages, value, mb.value, returns, ent,
-                        clip_eps=cfg.clip_eps, value_coef=cfg.value_coef, entropy_coef=cfg.entropy_coef)
+                        clip_eps=cfg.clip_eps, value_coef=cfg.value_coef, entropy_coef=cfg.entropy_coef,
+                        value_loss=cfg.value_loss)
 
     def _update(self, state: TrainState, _):
         cfg = self.config
