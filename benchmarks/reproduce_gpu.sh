@@ -17,6 +17,6 @@ for exp in "$@"; do
   python3 -m hyperjax.cli run "$exp" --seeds "$SEEDS" --frames "$FRAMES" --out "$run" --quiet \
     --set checkpoint_every=1000000 ${SET:-} 2>&1 | grep -v Warning | tail -3
   mkdir -p "$DEST/$exp"
-  cp "$run"/{summary.json,metrics.csv,config.json,curve.png} "$DEST/$exp/" 2>/dev/null
+  cp "$run"/{summary.json,metrics.csv,config.json,curve.png} "$DEST/$exp/" || echo "$exp: run did not finish, nothing kept"
   rm -rf "$run/checkpoints"
 done

@@ -52,9 +52,9 @@ def test_running_stats_match_numpy_over_batches():
 def _value_loss_numpy(new_v, old_v, ret, clip, kind):
     def huber(x):  # torch's smooth L1 with beta 1
         return np.where(np.abs(x) < 1, 0.5 * x ** 2, np.abs(x) - 0.5)
-    l = huber if kind == "huber" else np.square
+    loss = huber if kind == "huber" else np.square
     v_clipped = old_v + np.clip(new_v - old_v, -clip, clip)
-    return 0.5 * np.maximum(l(new_v - ret), l(v_clipped - ret)).mean()
+    return 0.5 * np.maximum(loss(new_v - ret), loss(v_clipped - ret)).mean()
 
 
 def test_clipped_value_loss_mse_and_huber_match_numpy():

@@ -18,11 +18,8 @@ def ppo_loss(new_logp, old_logp, advantages, new_value, old_value, returns, entr
     surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * adv)
     policy_loss = -surrogate.mean()
     v_clipped = old_value + jnp.clip(new_value - old_value, -clip_eps, clip_eps)
-    if value_loss == "huber":
-        err, err_clipped = optax.losses.huber_loss(new_value, returns), optax.losses.huber_loss(v_clipped, returns)
-    else:
-        err, err_clipped = (new_value - returns) ** 2, (v_clipped - returns) ** 2
-    v_loss = 0.5 * jnp.maximum(err, err_clipped).mean()
+    err = optax.losses.huber_loss if value_loss == "huber" else optax.losses.squared_error
+    v_loss = 0.5 * jnp.maximum(err(new_value, returns), err(v_clipped, returns)).mean()
     ent = entropy.mean()
     total = policy_loss + value_coef * v_loss - entropy_coef * ent
     approx_kl = ((ratio - 1) - jnp.log(ratio)).mean()
