@@ -10,10 +10,11 @@ GRID = Config(env="grid_world", frames=4_000_000, num_envs=32, num_steps=60, ppo
               clip_eps=0.05, entropy_coef=0.01, gamma=0.95, gae_lambda=0.95)
 
 # VariBAD's Grid-World VAE (SPEC section 4): GRU 64, latent 5, kl_weight 0.01, reward decoder, VAE Adam 1e-3,
-# 3 VAE steps of 25 trials per update. 64 envs x 60 steps per update (the reference: 16 x 60) keeps the 2-core
+# 3 VAE steps of 25 trials per update, and VariBAD's PPO value loss (clipped Huber; the field's default is
+# squared error). 64 envs x 60 steps per update (the reference: 16 x 60) keeps the 2-core
 # CPU busy; 60 steps = one whole 4 x 15-step trial per env per update.
 VARIBAD_GRID = GRID.replace(encoder="varibad", gru_size=64, latent_dim=5, kl_weight=0.01, decoder="reward",
-                            num_envs=64, num_steps=60)
+                            num_envs=64, num_steps=60, value_loss="huber")
 _ENVS = "Grid-World, 4e6 frames, 64 envs x 60 steps"
 
 EXPERIMENTS = {

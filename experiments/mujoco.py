@@ -18,10 +18,11 @@ from __future__ import annotations
 from hyperjax.config import Config
 
 # The ELBO of a 400-step trial has 401 x 400 (t, j) terms; the reference's MuJoCo configs sum 50 drawn t x 50
-# drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we.
+# drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we. Their PPO uses the
+# clipped Huber value loss (ppo_use_huberloss), so do we.
 MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=100, base_size="XL", gru_size=256,
                 encoder="varibad", vae_buffer_trials=4096, vae_subsample_elbos=50, vae_subsample_decodes=50,
-                checkpoint_every=10)
+                value_loss="huber", checkpoint_every=10)
 
 TASKS = {
     "cheetah_dir": MUJOCO.replace(env="cheetah_dir", ppo_epochs=2, num_minibatches=4, clip_eps=0.1,

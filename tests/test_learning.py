@@ -51,6 +51,6 @@ def test_varibad_hypernetwork_bias_hyperinit_learns_grid_world():
     random_return = random_policy_return(config)
     final = float(np.nanmean(returns[-2:]))
     print(f"random policy {random_return:.2f}; grid_bias first chunk {returns[0]:.2f}, last chunks {final:.2f}")
-    # measured 4.90 vs random -4.79 (jax 0.10.2, 2-core CPU); the 5 seeds of the full run were at 4.4-7.3
-    # after 5.8e5 frames
+    # measured 6.41 vs random -4.79 with the Huber value loss (4.90 with squared error; jax 0.10.2, 2-core CPU);
+    # the 5 seeds of the full squared-error run were at 4.4-7.3 after 5.8e5 frames
     assert final > random_return + 6.0
