@@ -85,7 +85,7 @@ def tracked_xy(name, m, d):
         return d.xpos[body(m, "torso")][:2].copy()
     if name == "humanoid_dir":
         return mass_center(m, d)[:2]
-    return np.zeros(0)
+    return np.zeros(2)  # unused by cheetah and walker: zeros
 
 
 def ref_obs(name, m, d):
@@ -468,3 +468,20 @@ def test_registry_and_static_fields():
         make("humanoid_dir").obs_dim,
     ) == (20, 17, 27, 376)
     assert [make(n).action_dim for n in NAMES] == [6, 6, 8, 17]
+
+
+def test_env_state_survives_a_checkpoint(jitted, tmp_path):
+    """Every task's state goes through orbax (the trainer checkpoints the env state with the rest)."""
+    from hyperjax.checkpoint import Checkpointer
+
+    for name in NAMES:
+        J = jitted(name)
+        state, _ = J.reset(jax.random.PRNGKey(0), task_for(name, J.env))
+        ck = Checkpointer(tmp_path / name)
+        ck.save(0, state)
+        ck.manager.wait_until_finished()
+        back = ck.restore(state, 0)
+        ck.close()
+        assert jax.tree.structure(back) == jax.tree.structure(state)
+        for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(back), strict=True):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -91,7 +91,8 @@ class MjxState(NamedTuple):
     qpos: jax.Array  # (nq,)
     qvel: jax.Array  # (nv,)
     qacc_warmstart: jax.Array  # (nv,) the constraint solver's warm start, carried like MuJoCo does
-    track: jax.Array  # (2,) xy of the point whose velocity is rewarded, as of the last forward pass; (0,) if unused
+    track: jax.Array  # (2,) xy of the point whose velocity is rewarded, as of the last forward pass; zeros if unused
+    # (never (0,): orbax cannot checkpoint zero-size arrays)
     task: Any  # the task parameters (a pytree of arrays)
 
 

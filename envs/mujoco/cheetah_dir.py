@@ -66,7 +66,7 @@ class CheetahDir(base.MjxTask):
         torso = jnp.zeros(3, jnp.float32)
         if self.include_torso_pos:  # kinematics only: no contact or solver work at reset
             torso = mjx.kinematics(c.mx, c.data0.replace(qpos=qpos)).xpos[TORSO]
-        return base.new_state(qpos, qvel, c.mj.nv, jnp.zeros(0, jnp.float32), task), self._obs(qpos, qvel, torso)
+        return base.new_state(qpos, qvel, c.mj.nv, jnp.zeros(2, jnp.float32), task), self._obs(qpos, qvel, torso)
 
     def step(self, key: jax.Array, state: base.MjxState, action: jax.Array):
         del key

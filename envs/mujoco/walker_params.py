@@ -105,7 +105,7 @@ class WalkerParams(base.MjxTask):
     def reset(self, key: jax.Array, task: WalkerParamsTask):
         c = self.compiled
         qpos, qvel = base.reset_qpos_qvel(key, c.qpos0, c.mj.nv, self.reset_noise_scale, "uniform")
-        return base.new_state(qpos, qvel, c.mj.nv, jnp.zeros(0, jnp.float32), task), self._obs(qpos, qvel)
+        return base.new_state(qpos, qvel, c.mj.nv, jnp.zeros(2, jnp.float32), task), self._obs(qpos, qvel)
 
     def step(self, key: jax.Array, state: base.MjxState, action: jax.Array):
         del key
