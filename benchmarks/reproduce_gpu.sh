@@ -10,6 +10,8 @@
 set -u
 : "${FRAMES:?set FRAMES, e.g. FRAMES=2e7}" "${DEST:?set DEST, e.g. DEST=\$OUT/runs}"
 SEEDS=${SEEDS:-5}
+# hypernetwork rows of one task (kaiming, hfi, bias, ...) compile to the same program: compile it once
+export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-/tmp/hyperjax_jax_cache}
 mkdir -p "$DEST"
 for exp in "$@"; do
   run=/tmp/hyperjax_runs/$exp
