@@ -10,7 +10,11 @@ for hypernetworks and FiLM, 1e-3 for the standard model, GRU 256 as the paper's 
 sets, and the fork's budget of 7.5e7 frames. What differs from the reference: many parallel
 environments (2048 per seed, for the GPU) with a 100-step rollout per update instead of
 16 x 200-800; the recurrent state carries across rollouts, so trials of 400 steps span
-several updates. On a CPU, pass e.g. SET="num_envs=16" (slow, but it runs).
+several updates. PPO keeps the reference's minibatch size in samples (its 16 x 200 = 3,200-frame
+batch over its minibatch count: `ppo_minibatch_samples`), so at 2048 envs an epoch takes 64x the
+reference's minibatch count and the gradient steps per frame are the reference's; a fixed minibatch
+count would cut them 64-fold (the paper's 7.5e7 frames: ~2,900 PPO steps instead of ~188,000 for
+Cheetah-Dir). On a CPU, pass e.g. SET="num_envs=16" (slow, but it runs).
 """
 
 from __future__ import annotations
@@ -20,20 +24,28 @@ from hyperjax.config import Config
 # The ELBO of a 400-step trial has 401 x 400 (t, j) terms; the reference's MuJoCo configs sum 50 drawn t x 50
 # drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we. Their PPO uses the
 # clipped Huber value loss (ppo_use_huberloss), so do we.
+REFERENCE_BATCH = 16 * 200  # frames per PPO update in the reference (16 processes x 200 steps)
+
+
+def reference_minibatches(n: int) -> dict:
+    """The reference's `n` PPO minibatches per 3,200 frames, as a minibatch size that holds at any batch."""
+    return dict(ppo_minibatch_samples=REFERENCE_BATCH // n)
+
+
 MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=100, base_size="XL", gru_size=256,
                 encoder="varibad", vae_buffer_trials=4096, vae_subsample_elbos=50, vae_subsample_decodes=50,
                 value_loss="huber", checkpoint_every=10)
 
 TASKS = {
-    "cheetah_dir": MUJOCO.replace(env="cheetah_dir", ppo_epochs=2, num_minibatches=4, clip_eps=0.1,
+    "cheetah_dir": MUJOCO.replace(env="cheetah_dir", ppo_epochs=2, **reference_minibatches(4), clip_eps=0.1,
                                   entropy_coef=0.01, gamma=0.97, gae_lambda=0.9, latent_dim=5, decoder="reward",
                                   kl_weight=0.1),
-    "walker": MUJOCO.replace(env="walker_params", ppo_epochs=2, num_minibatches=2, clip_eps=0.05,
+    "walker": MUJOCO.replace(env="walker_params", ppo_epochs=2, **reference_minibatches(2), clip_eps=0.05,
                              entropy_coef=0.01, gamma=0.97, gae_lambda=0.9, latent_dim=10, decoder="state",
                              kl_weight=1.0),
-    "ant_dir": MUJOCO.replace(env="ant_dir", ppo_epochs=2, num_minibatches=1, clip_eps=0.1, entropy_coef=0.01,
+    "ant_dir": MUJOCO.replace(env="ant_dir", ppo_epochs=2, **reference_minibatches(1), clip_eps=0.1, entropy_coef=0.01,
                               gamma=0.97, gae_lambda=0.9, latent_dim=5, decoder="reward", kl_weight=0.1),
-    "humanoid_dir": MUJOCO.replace(env="humanoid_dir", frames=100_000_000, ppo_epochs=4, num_minibatches=2,
+    "humanoid_dir": MUJOCO.replace(env="humanoid_dir", frames=100_000_000, ppo_epochs=4, **reference_minibatches(2),
                                    clip_eps=0.1, entropy_coef=0.001, gamma=0.99, gae_lambda=0.9, latent_dim=10,
                                    decoder="reward", kl_weight=0.1),
 }

@@ -81,3 +81,34 @@ def test_value_loss_choice_is_validated():
 
     with pytest.raises(ConfigError, match="value_loss"):
         Config(value_loss="l1").validate()
+
+
+def test_accumulated_minibatch_gradient_equals_one_pass():
+    """`ppo_pass_samples` only bounds memory: a minibatch's gradient accumulated over 4 passes equals the
+    one-pass gradient (VariBAD's stored latents, and RL2's GRU re-unrolled per env slice). (Compared
+    before Adam: Adam is scale-invariant, so a sum instead of a mean would not show after it.)"""
+    import jax
+    import pytest
+
+    from hyperjax.config import Config
+    from hyperjax.ppo.loss import normalise_advantages
+    from hyperjax.train import make_train
+
+    for encoder in ("varibad", "rl2"):
+        one = Config(env="grid_world", encoder=encoder, architecture="hypernetwork", init="bias", num_envs=8,
+                     num_steps=20, gru_size=8, base_size="XS", num_minibatches=1, frames=160)
+        four = one.replace(ppo_pass_samples=40)
+        assert (one.accumulation_passes, four.accumulation_passes) == (1, 4)
+        t1, t4 = make_train(one), make_train(four)
+        state = jax.jit(t1.init)(jax.random.PRNGKey(0))
+        _, traj, last_value, _, _ = jax.jit(t1._rollout)(state)
+        adv, ret = gae(traj.reward, traj.value, traj.done, last_value, one.gamma, one.gae_lambda)
+        batch = (traj, normalise_advantages(adv), ret)
+        (l1, p1), g1 = jax.jit(t1._minibatch_grad)(state.params, state, batch)
+        (l4, p4), g4 = jax.jit(t4._minibatch_grad)(state.params, state, batch)
+        assert float(l4) == pytest.approx(float(l1), rel=1e-5, abs=1e-7)
+        for k in p1:
+            assert float(p4[k]) == pytest.approx(float(p1[k]), rel=1e-5, abs=1e-7), k
+        scale = max(float(np.abs(np.asarray(g)).max()) for g in jax.tree.leaves(g1))
+        for a, b in zip(jax.tree.leaves(g1), jax.tree.leaves(g4), strict=True):
+            np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=1e-4, atol=1e-5 * scale)

@@ -70,7 +70,11 @@ class Config:
     # --- PPO ---
     lr: float = 1e-3
     ppo_epochs: int = 2
-    num_minibatches: int = 4
+    num_minibatches: int = 4  # per epoch, each a slice of the envs (whole rollouts, time order kept)
+    ppo_minibatch_samples: int = 0  # > 0: instead, minibatches of this many (t, env) samples whatever num_envs
+    # is (one minibatch if the batch is smaller; `minibatches` is the count): the reference's PPO rate at any batch
+    ppo_pass_samples: int = 65536  # most (t, env) samples per forward/backward pass: a larger minibatch
+    # accumulates its gradient over equal env slices (`accumulation_passes`); same gradient, bounded memory
     clip_eps: float = 0.05
     value_coef: float = 0.5
     value_loss: str = "mse"  # mse | huber (smooth L1, delta 1: VariBAD's default; both clipped)
@@ -92,6 +96,22 @@ class Config:
     @property
     def steps_per_update(self) -> int:
         return self.num_envs * self.num_steps
+
+    @property
+    def minibatches(self) -> int:
+        """PPO minibatches per epoch: `num_minibatches`, or as many as `ppo_minibatch_samples` makes."""
+        if self.ppo_minibatch_samples > 0:
+            return max(1, self.steps_per_update // self.ppo_minibatch_samples)
+        return self.num_minibatches
+
+    @property
+    def accumulation_passes(self) -> int:
+        """Passes per PPO minibatch: the fewest equal env slices of at most `ppo_pass_samples` samples."""
+        envs = self.num_envs // self.minibatches
+        k = max(1, -(-envs * self.num_steps // self.ppo_pass_samples))
+        while envs % k:
+            k += 1
+        return k
 
     @property
     def num_updates(self) -> int:
@@ -126,7 +146,7 @@ class Config:
             raise ConfigError(f"invalid value for {name}={getattr(self, name)!r}: {msg}")
 
         for name in ("frames", "num_envs", "num_steps", "gru_size", "latent_dim", "ppo_epochs",
-                     "num_minibatches", "latent_embedding_dim", "embed_dim", "checkpoint_every"):
+                     "num_minibatches", "latent_embedding_dim", "embed_dim", "checkpoint_every", "ppo_pass_samples"):
             if getattr(self, name) <= 0:
                 bad(name, "must be positive")
         if self.checkpoint_min_seconds < 0:
@@ -155,7 +175,12 @@ class Config:
             bad("value_loss", "choose mse or huber")
         if self.decoder not in ("reward", "state"):
             bad("decoder", "choose reward or state")
-        if self.num_envs % self.num_minibatches:
+        if self.ppo_minibatch_samples < 0:
+            bad("ppo_minibatch_samples", "must be 0 (use num_minibatches) or a positive count")
+        if self.ppo_minibatch_samples > 0 and self.num_envs % self.minibatches:
+            bad("ppo_minibatch_samples", f"makes {self.minibatches} minibatches, which must divide num_envs="
+                f"{self.num_envs} (minibatches are slices of whole env rollouts)")
+        if self.ppo_minibatch_samples == 0 and self.num_envs % self.num_minibatches:
             bad("num_minibatches", f"must divide num_envs={self.num_envs} (recurrent minibatches split envs)")
         if self.frames < self.steps_per_update:
             bad("frames", f"must be at least num_envs * num_steps = {self.steps_per_update}")

@@ -30,7 +30,7 @@ from hyperjax.config import Config
 from hyperjax.encoders import varibad
 from hyperjax.ppo import distributions as dist
 from hyperjax.ppo.gae import gae
-from hyperjax.ppo.loss import ppo_loss
+from hyperjax.ppo.loss import normalise_advantages, ppo_loss
 from hyperjax.ppo.normalisation import RunningStats, init_stats, normalise, scale_rewards, update_stats
 
 
@@ -214,6 +214,24 @@ class Trainer:
                         clip_eps=cfg.clip_eps, value_coef=cfg.value_coef, entropy_coef=cfg.entropy_coef,
                         value_loss=cfg.value_loss)
 
+    def _minibatch_grad(self, params, state: TrainState, batch):
+        """((loss, parts), grads) of minibatch `batch = (mb, advantages, returns)`, each leaf (T, B, ...),
+        in `accumulation_passes` passes over equal env slices, averaged: the loss is a mean over samples,
+        so this is the one-pass gradient with 1/K of the activation memory."""
+        grad_fn = jax.value_and_grad(self._loss, has_aux=True)
+        K = self.config.accumulation_passes
+        if K == 1:
+            return grad_fn(params, state, *batch)
+        slices = jax.tree.map(lambda v: jnp.swapaxes(v.reshape(v.shape[0], K, -1, *v.shape[2:]), 0, 1), batch)
+
+        def one_pass(total, s):
+            return jax.tree.map(jnp.add, total, grad_fn(params, state, *s)), None
+
+        zero = jax.tree.map(jnp.zeros_like,
+                            jax.eval_shape(grad_fn, params, state, *jax.tree.map(lambda v: v[0], slices)))
+        total, _ = jax.lax.scan(one_pass, zero, slices)
+        return jax.tree.map(lambda x: x / K, total)
+
     def _update(self, state: TrainState, _):
         cfg = self.config
         state, traj, last_value, disc_returns, episode_stats = self._rollout(state)
@@ -223,14 +241,13 @@ class Trainer:
         advantages, returns = gae(rewards, traj.value, traj.done, last_value, cfg.gamma, cfg.gae_lambda)
 
         optimizer = make_optimizer(cfg, cfg.lr)
-        grad_fn = jax.value_and_grad(self._loss, has_aux=True)
-        M = cfg.num_minibatches
+        M = cfg.minibatches
 
         def minibatch_step(carry, idx):
             params, opt_state = carry
             take = lambda v: jnp.take(v, idx, axis=1)  # split envs, keep time order
-            mb = jax.tree.map(take, traj)
-            (_, parts), grads = grad_fn(params, state, mb, take(advantages), take(returns))
+            batch = (jax.tree.map(take, traj), normalise_advantages(take(advantages)), take(returns))
+            (_, parts), grads = self._minibatch_grad(params, state, batch)
             updates, opt_state = optimizer.update(grads, opt_state, params)
             params = optax.apply_updates(params, updates)
             parts = dict(parts, grad_norm=optax.tree.norm(grads))

@@ -10,10 +10,16 @@ import jax.numpy as jnp
 import optax
 
 
+def normalise_advantages(advantages):
+    """Zero mean, unit std over the whole minibatch (before any split into accumulation passes)."""
+    return (advantages - advantages.mean()) / (advantages.std() + 1e-5)
+
+
 def ppo_loss(new_logp, old_logp, advantages, new_value, old_value, returns, entropy, *,
              clip_eps: float, value_coef: float, entropy_coef: float, value_loss: str = "mse"):
-    """All inputs share one shape (e.g. (T, B)). Returns (total, dict of parts)."""
-    adv = (advantages - advantages.mean()) / (advantages.std() + 1e-5)
+    """All inputs share one shape (e.g. (T, B)); `advantages` already normalised over the minibatch
+    (`normalise_advantages`). Returns (total, dict of parts), each a mean over the samples."""
+    adv = advantages
     ratio = jnp.exp(new_logp - old_logp)
     surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * adv)
     policy_loss = -surrogate.mean()
