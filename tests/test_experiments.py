@@ -30,3 +30,20 @@ def test_table1_rows_exist_for_every_column():
     for env in ("cheetah_dir", "walker", "ant_dir", "humanoid_dir"):
         assert registry[f"{env}_rl2_bias"].encoder == "rl2"
         assert registry[f"{env}_standard"].base_size == "XL"
+
+
+def test_mujoco_ppo_keeps_the_reference_minibatch_size_at_any_batch():
+    """The reference: 16 x 200 frames per update in 4 / 2 / 1 / 2 minibatches (cheetah / walker / ant /
+    humanoid). Ours keeps that minibatch size in samples at any num_envs, so gradient steps per frame match."""
+    import pytest
+
+    from hyperjax.config import ConfigError, apply_overrides
+
+    reference = {"cheetah_dir": 4, "walker": 2, "ant_dir": 1, "humanoid_dir": 2}
+    for task, n in reference.items():
+        for envs in (32, 2048, 16384):
+            c = apply_overrides(experiments.get(f"{task}_bias"), [f"num_envs={envs}"])
+            assert c.num_envs // c.minibatches * c.num_steps == 3200 // n  # samples per gradient step
+            assert c.minibatches / c.steps_per_update == pytest.approx(n / 3200)  # gradient steps per frame
+    with pytest.raises(ConfigError, match="ppo_minibatch_samples"):  # 2,800 frames: 3 minibatches of 28 envs?
+        apply_overrides(experiments.get("cheetah_dir_bias"), ["num_envs=28"])
