@@ -19,10 +19,11 @@ _ENVS = "Grid-World, 4e6 frames, 64 envs x 60 steps"
 
 EXPERIMENTS = {
     # 2 PPO minibatches instead of VariBAD's 4: half the sequential GRU re-unrolls per update, which
-    # on a 2-core CPU is ~20% more env-steps/s at the same return (35.26 vs 35.45, 5 seeds, 4e6 frames)
+    # on a 2-core CPU is ~20% more env-steps/s at the same return (35.26 vs 35.45, 5 seeds, 4e6 frames);
+    # the clipped Huber value loss like every VariBAD run (35.50 ± 0.78 vs 35.26 ± 0.48 with squared error)
     "grid_rl2": GRID.replace(
         encoder="rl2", architecture="standard", init="normc", base_size="XS", gru_size=32, num_envs=64, lr=1e-3,
-        num_minibatches=2,
+        num_minibatches=2, value_loss="huber",
         description="RL2 (GRU 32) + standard actor-critic (XS) on Grid-World, 4e6 frames"),
     "grid_standard": VARIBAD_GRID.replace(
         architecture="standard", init="normc", base_size="M", lr=1e-3,
