@@ -21,9 +21,6 @@ from __future__ import annotations
 
 from hyperjax.config import Config
 
-# The ELBO of a 400-step trial has 401 x 400 (t, j) terms; the reference's MuJoCo configs sum 50 drawn t x 50
-# drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we. Their PPO uses the
-# clipped Huber value loss (ppo_use_huberloss), so do we.
 REFERENCE_BATCH = 16 * 200  # frames per PPO update in the reference (16 processes x 200 steps)
 
 
@@ -32,6 +29,9 @@ def reference_minibatches(n: int) -> dict:
     return dict(ppo_minibatch_samples=REFERENCE_BATCH // n)
 
 
+# The ELBO of a 400-step trial has 401 x 400 (t, j) terms; the reference's MuJoCo configs sum 50 drawn t x 50
+# drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we. Their PPO uses the
+# clipped Huber value loss (ppo_use_huberloss), so do we.
 MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=100, base_size="XL", gru_size=256,
                 encoder="varibad", vae_buffer_trials=4096, vae_subsample_elbos=50, vae_subsample_decodes=50,
                 value_loss="huber", checkpoint_every=10)

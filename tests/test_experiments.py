@@ -45,5 +45,6 @@ def test_mujoco_ppo_keeps_the_reference_minibatch_size_at_any_batch():
             c = apply_overrides(experiments.get(f"{task}_bias"), [f"num_envs={envs}"])
             assert c.num_envs // c.minibatches * c.num_steps == 3200 // n  # samples per gradient step
             assert c.minibatches / c.steps_per_update == pytest.approx(n / 3200)  # gradient steps per frame
-    with pytest.raises(ConfigError, match="ppo_minibatch_samples"):  # 2,800 frames: 3 minibatches of 28 envs?
+    # 28 envs x 100 steps / 800 samples = 3 minibatches, which cannot split 28 envs evenly
+    with pytest.raises(ConfigError, match="ppo_minibatch_samples"):
         apply_overrides(experiments.get("cheetah_dir_bias"), ["num_envs=28"])

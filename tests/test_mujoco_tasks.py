@@ -479,7 +479,8 @@ def test_env_state_survives_a_checkpoint(jitted, tmp_path):
         state, _ = J.reset(jax.random.PRNGKey(0), task_for(name, J.env))
         ck = Checkpointer(tmp_path / name)
         ck.save(0, state)
-        ck.manager.wait_until_finished()
+        ck.close()
+        ck = Checkpointer(tmp_path / name)  # read back as a resumed run does
         back = ck.restore(state, 0)
         ck.close()
         assert jax.tree.structure(back) == jax.tree.structure(state)

@@ -19,9 +19,8 @@ def ppo_loss(new_logp, old_logp, advantages, new_value, old_value, returns, entr
              clip_eps: float, value_coef: float, entropy_coef: float, value_loss: str = "mse"):
     """All inputs share one shape (e.g. (T, B)); `advantages` already normalised over the minibatch
     (`normalise_advantages`). Returns (total, dict of parts), each a mean over the samples."""
-    adv = advantages
     ratio = jnp.exp(new_logp - old_logp)
-    surrogate = jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * adv)
+    surrogate = jnp.minimum(ratio * advantages, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages)
     policy_loss = -surrogate.mean()
     v_clipped = old_value + jnp.clip(new_value - old_value, -clip_eps, clip_eps)
     err = optax.losses.huber_loss if value_loss == "huber" else optax.losses.squared_error
