@@ -232,10 +232,10 @@ class Trainer:
         total, _ = jax.lax.scan(one_pass, zero, slices)
         return jax.tree.map(lambda x: x / K, total)
 
-    def _update(self, state: TrainState, _):
+    def _ppo(self, state: TrainState, traj: Transition, last_value, disc_returns):
+        """GAE and the PPO epochs on one rollout -> (state with new params, optimiser, return stats, key;
+        per-minibatch loss parts)."""
         cfg = self.config
-        state, traj, last_value, disc_returns, episode_stats = self._rollout(state)
-
         return_stats = update_stats(state.return_stats, disc_returns.reshape(-1))
         rewards = scale_rewards(return_stats, traj.reward) if cfg.normalise_rewards else traj.reward
         advantages, returns = gae(rewards, traj.value, traj.done, last_value, cfg.gamma, cfg.gae_lambda)
@@ -260,6 +260,14 @@ class Trainer:
         key, k_epochs = jax.random.split(state.key)
         (params, opt_state), parts = jax.lax.scan(epoch, (state.params, state.opt_state),
                                                   jax.random.split(k_epochs, cfg.ppo_epochs))
+        return state._replace(params=params, opt_state=opt_state, return_stats=return_stats, key=key), parts
+
+    def _update(self, state: TrainState, _):
+        """One update: rollout -> PPO (under the rollout's normalisation statistics) -> statistics, VAE steps."""
+        cfg = self.config
+        state, traj, last_value, disc_returns, episode_stats = self._rollout(state)
+        state, parts = self._ppo(state, traj, last_value, disc_returns)
+        key = state.key
         obs_stats = update_stats(state.obs_stats, traj.x.obs.reshape(-1, traj.x.obs.shape[-1])) \
             if cfg.normalise_obs else state.obs_stats
         latent_stats, vae, vae_metrics = state.latent_stats, state.vae, {k: jnp.float32(0) for k in VAE_METRIC_KEYS}
@@ -268,8 +276,8 @@ class Trainer:
                 latent_stats = update_stats(latent_stats, traj.latent.reshape(-1, traj.latent.shape[-1]))
             key, k_vae = jax.random.split(key)
             vae, vae_metrics = varibad.train_steps(self.vae, vae, k_vae)
-        state = state._replace(params=params, opt_state=opt_state, obs_stats=obs_stats, return_stats=return_stats,
-                               key=key, update=state.update + 1, latent_stats=latent_stats, vae=vae)
+        state = state._replace(obs_stats=obs_stats, key=key, update=state.update + 1, latent_stats=latent_stats,
+                               vae=vae)
         metrics = {k: v.mean() for k, v in parts.items()} | vae_metrics | episode_stats
         return state, metrics
 
