@@ -59,3 +59,12 @@ def state_shardings(state, devices: list, members: int, num_envs: int):
 
 def replicated(devices: list) -> NamedSharding:
     return NamedSharding(Mesh(np.asarray(devices), (AXIS,)), P())
+
+
+def sharded_chunk(trainer, state, devices: list, members: int):
+    """(`state` laid out on `devices`, the compiled vmapped `trainer.run_chunk` that keeps that layout)."""
+    shardings = state_shardings(state, devices, members, trainer.config.num_envs)
+    state = jax.device_put(state, shardings)
+    chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0,
+                    out_shardings=(shardings, replicated(devices))).lower(state).compile()
+    return state, chunk

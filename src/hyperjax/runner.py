@@ -223,11 +223,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
             raise RunError(f"checkpoint {start_chunk} in {out / 'checkpoints'} cannot be restored "
                            f"({type(e).__name__}); it may be corrupted") from None
 
-    shardings = parallel.state_shardings(state, device_list, members.size, config.num_envs)
-    state = jax.device_put(state, shardings)
     t0 = time.perf_counter()
-    chunk_fn = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0, out_shardings=(
-        shardings, parallel.replicated(device_list))).lower(state).compile()
+    state, chunk_fn = parallel.sharded_chunk(trainer, state, device_list, members.size)
     compile_seconds = time.perf_counter() - t0
     finite_fn = jax.jit(lambda s: _all_finite(s.params))
 
