@@ -18,13 +18,18 @@ chunks after a warm-up chunk, with `block_until_ready`.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import jax
 
-from hyperjax import experiments, parallel
-from hyperjax.config import apply_overrides
-from hyperjax.train import make_train
+sys.path.insert(0, str(Path(__file__).parent))
+from bench_train import time_chunks  # noqa: E402
+
+from hyperjax import experiments, parallel  # noqa: E402
+from hyperjax.config import apply_overrides  # noqa: E402
+from hyperjax.train import make_train  # noqa: E402
 
 
 def measure(name: str, devices: list, envs: int, seeds: int, chunks: int, overrides: list[str]) -> dict:
@@ -36,14 +41,8 @@ def measure(name: str, devices: list, envs: int, seeds: int, chunks: int, overri
     t0 = time.perf_counter()
     state, chunk = parallel.sharded_chunk(trainer, state, devices, seeds)
     compile_s = time.perf_counter() - t0
-    state, m = chunk(state)
-    jax.block_until_ready(m)  # warm-up chunk
-    t0 = time.perf_counter()
-    for _ in range(chunks):
-        state, m = chunk(state)
-    jax.block_until_ready(m)
     frames = chunks * config.chunk_updates * config.steps_per_update * seeds
-    return {"sps": frames / (time.perf_counter() - t0), "compile_s": compile_s}
+    return {"sps": frames / time_chunks(chunk, state, chunks), "compile_s": compile_s}
 
 
 def main() -> None:

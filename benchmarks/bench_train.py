@@ -16,6 +16,17 @@ from hyperjax.config import apply_overrides
 from hyperjax.train import make_train
 
 
+def time_chunks(chunk, state, chunks: int) -> float:
+    """Seconds of `chunks` calls of the compiled `chunk` (state -> (state, metrics)) after a warm-up call."""
+    state, m = chunk(state)
+    jax.block_until_ready(m)
+    t0 = time.perf_counter()
+    for _ in range(chunks):
+        state, m = chunk(state)
+    jax.block_until_ready(m)
+    return time.perf_counter() - t0
+
+
 def measure(name: str, overrides: list[str], seeds: int, chunks: int = 8) -> dict:
     config = apply_overrides(experiments.get(name), overrides)
     trainer = make_train(config)
@@ -23,15 +34,8 @@ def measure(name: str, overrides: list[str], seeds: int, chunks: int = 8) -> dic
     t0 = time.perf_counter()
     chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0).lower(state).compile()
     compile_s = time.perf_counter() - t0
-    state, m = chunk(state)
-    jax.block_until_ready(m)  # warm-up chunk
-    t0 = time.perf_counter()
-    for _ in range(chunks):
-        state, m = chunk(state)
-    jax.block_until_ready(m)
-    dt = time.perf_counter() - t0
     frames = chunks * config.chunk_updates * config.steps_per_update * seeds
-    return {"compile_s": compile_s, "sps": frames / dt}
+    return {"compile_s": compile_s, "sps": frames / time_chunks(chunk, state, chunks)}
 
 
 CASES = [
