@@ -7,7 +7,8 @@ Parts, each `jax.jit`-compiled alone from the same state, median of `--reps` tim
 `block_until_ready` (compile excluded), in seconds per update:
 
   env      `num_steps` steps of the task through the `Trial` wrapper, random actions (the raw ceiling)
-  policy   `num_steps` agent steps alone (normalise, encoder, actor-critic, sample) on a fixed input
+  policy   `num_steps` agent steps alone (normalise, encoder, actor-critic, sample) on the first input,
+           perturbed each step
   rollout  the whole rollout: env + policy + VariBAD's posterior step and trial recording
   ppo      GAE + the PPO epochs at the experiment's minibatch size
   ppo_1mb  the same with one minibatch per epoch (same samples, `ppo_epochs` gradient steps): the rest of
@@ -45,7 +46,7 @@ from hyperjax.train import make_train  # noqa: E402
 
 
 def timed(fn, *args, reps: int = 3):
-    """(median seconds, compile seconds, output) of `jax.jit(fn)(*args)`."""
+    """(median seconds, compile seconds, output, compiled function) of `jax.jit(fn)(*args)`."""
     t0 = time.perf_counter()
     compiled = jax.jit(fn).lower(*args).compile()
     compile_s = time.perf_counter() - t0
@@ -55,7 +56,7 @@ def timed(fn, *args, reps: int = 3):
         t0 = time.perf_counter()
         jax.block_until_ready(compiled(*args))
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), compile_s, out
+    return statistics.median(times), compile_s, out, compiled
 
 
 def policy_only(trainer, state):
@@ -136,30 +137,30 @@ def main() -> None:
           f"{config.ppo_epochs} epochs x {config.minibatches} minibatches, {config.accumulation_passes} "
           f"accumulation passes", flush=True)
 
-    rollout = None
+    rollout = update = None
     results = {}
     for part in args.parts:
         if part == "env":
             r = bench("trial", config.env, config.num_envs, config.num_steps, args.reps)
             seconds, compile_s = frames / r["steps_per_s"], r["compile_s"]
         elif part == "policy":
-            seconds, compile_s, _ = timed(lambda s: policy_only(trainer, s), state, reps=args.reps)
+            seconds, compile_s, *_ = timed(lambda s: policy_only(trainer, s), state, reps=args.reps)
         elif part == "rollout":
-            seconds, compile_s, rollout = timed(trainer._rollout, state, reps=args.reps)
+            seconds, compile_s, rollout, _ = timed(trainer._rollout, state, reps=args.reps)
         elif part in ("ppo", "ppo_1mb"):
             if rollout is None:
                 rollout = jax.jit(trainer._rollout)(state)
             _, traj, last_value, disc_returns, _ = rollout
             ppo_trainer = trainer if part == "ppo" else make_train(
                 config.replace(ppo_minibatch_samples=0, num_minibatches=1))
-            seconds, compile_s, _ = timed(ppo_trainer._ppo, state, traj, last_value, disc_returns, reps=args.reps)
+            seconds, compile_s, *_ = timed(ppo_trainer._ppo, state, traj, last_value, disc_returns, reps=args.reps)
         elif part == "vae":
             if state.vae is None:
                 continue
-            seconds, compile_s, _ = timed(lambda v, k: varibad.train_steps(trainer.vae, v, k), state.vae,
+            seconds, compile_s, *_ = timed(lambda v, k: varibad.train_steps(trainer.vae, v, k), state.vae,
                                           jax.random.key(1), reps=args.reps)
         elif part == "update":
-            seconds, compile_s, _ = timed(lambda s: trainer._update(s, None), state, reps=args.reps)
+            seconds, compile_s, _, update = timed(lambda s: trainer._update(s, None), state, reps=args.reps)
         else:
             parser.error(f"unknown part {part!r}")
         results[part] = seconds
@@ -170,8 +171,9 @@ def main() -> None:
                                                         for p, s in results.items() if p != "update"))
 
     if args.trace:
-        update = jax.jit(lambda s: trainer._update(s, None))
-        jax.block_until_ready(update(state))
+        if update is None:  # else the "update" part's compiled (and warmed-up) update is traced
+            update = jax.jit(lambda s: trainer._update(s, None))
+            jax.block_until_ready(update(state))
         with jax.profiler.trace(str(args.trace), create_perfetto_trace=True):
             jax.block_until_ready(update(state))
         kernel_summary(args.trace, args.top)
