@@ -60,8 +60,7 @@ def raw_env(task: str, batch: int, steps: int = 200) -> float:
 
 def train(task: str, batch: int, chunks: int, updates_per_chunk: int, overrides: list[str]) -> dict:
     config = apply_overrides(experiments.get(f"{task}_bias"),
-                             [f"num_envs={batch}", f"vae_buffer_trials={max(batch, 4096)}",
-                              f"updates_per_chunk={updates_per_chunk}", *overrides])
+                             [f"num_envs={batch}", f"updates_per_chunk={updates_per_chunk}", *overrides])
     trainer = make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
     t0 = time.perf_counter()

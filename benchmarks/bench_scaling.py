@@ -34,8 +34,7 @@ from hyperjax.train import make_train  # noqa: E402
 
 def measure(name: str, devices: list, envs: int, seeds: int, chunks: int, overrides: list[str]) -> dict:
     base = experiments.get(name)
-    config = apply_overrides(base, [f"num_envs={envs}", f"vae_buffer_trials={max(envs, base.vae_buffer_trials)}",
-                                    *overrides])
+    config = apply_overrides(base, [f"num_envs={envs}", *overrides])
     trainer = make_train(config)
     state = jax.jit(jax.vmap(trainer.init))(jax.random.split(jax.random.key(0), seeds))
     t0 = time.perf_counter()

@@ -125,13 +125,13 @@ def main() -> None:
     dev = jax.devices()[0]
     print(f"jax {jax.__version__} on {dev.platform}: {dev.device_kind}", flush=True)
     base = experiments.get(args.exp)
-    config = apply_overrides(base, [f"num_envs={args.batch}",
-                                    f"vae_buffer_trials={max(args.batch, base.vae_buffer_trials)}", *args.set])
+    config = apply_overrides(base, [f"num_envs={args.batch}", *args.set])
     trainer = make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
     if state.vae is not None:  # a full buffer, so the VAE steps run (an empty one skips them)
         buffer = state.vae.buffer
-        state = state._replace(vae=state.vae._replace(buffer=buffer._replace(size=jnp.int32(config.vae_buffer_trials))))
+        full = buffer._replace(length=jnp.full_like(buffer.length, buffer.trials.reward.shape[2]))
+        state = state._replace(vae=state.vae._replace(buffer=full))
     frames = config.num_envs * config.num_steps
     print(f"{args.exp}: {config.num_envs} envs x {config.num_steps} steps = {frames:,} frames per update, "
           f"{config.ppo_epochs} epochs x {config.minibatches} minibatches, {config.accumulation_passes} "

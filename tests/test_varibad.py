@@ -140,7 +140,7 @@ def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(
     prior = np.concatenate(vae.apply(params, zero_h, method=VAE.latent), axis=-1)[0]
     # the prior is the heads applied to the zero hidden state, whatever the trial holds
     b = state.vae.buffer.trials
-    seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4], 0, 1), b)
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4, 0], 0, 1), b)
     mean, logvar = posteriors(params, seq._replace(action=seq.action + 1, reward=seq.reward + 3.0,
                                                     next_obs=seq.next_obs - 1.0))
     np.testing.assert_allclose(np.concatenate([mean[0], logvar[0]], -1), np.broadcast_to(prior, (4, prior.size)),
@@ -158,46 +158,57 @@ def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(
     np.testing.assert_allclose(latents[starts], np.broadcast_to(prior, latents[starts].shape), atol=1e-6)
     assert not np.allclose(latents[~starts], prior, atol=1e-3)  # later posteriors move away from it
 
-    # two trials per env were committed, env order within a step: slot = trial * E + env
+    # two trials per env are complete, in slots 0 and 1 of each env's ring (K = 24 / 8 + 1 = 4 slots)
     buf = state.vae.buffer
-    assert int(buf.size) == 2 * CFG.num_envs and int(buf.next_slot) == 2 * CFG.num_envs
+    assert buf.length.shape == (CFG.num_envs, 4)
+    np.testing.assert_array_equal(np.asarray(buf.complete()), np.broadcast_to([True, True, False, False], (8, 4)))
     obs = np.concatenate([np.asarray(t.x.obs) for t in trajs])
     reward = np.concatenate([np.asarray(t.reward) for t in trajs])
     action = np.concatenate([np.asarray(t.action) for t in trajs])
     for trial in range(2):
-        slots = trial * CFG.num_envs + np.arange(CFG.num_envs)
         steps = slice(60 * trial, 60 * (trial + 1))
-        assert np.all(np.asarray(buf.trials.valid[slots]))
-        np.testing.assert_array_equal(np.asarray(buf.trials.obs[slots]), obs[steps].swapaxes(0, 1))
-        np.testing.assert_array_equal(np.asarray(buf.trials.reward[slots]), reward[steps].swapaxes(0, 1))
-        np.testing.assert_array_equal(np.asarray(buf.trials.action[slots]), action[steps].swapaxes(0, 1))
-        seq = jax.tree.map(lambda x, s=slots: jnp.swapaxes(x[s], 0, 1), buf.trials)
+        assert np.all(np.asarray(buf.length[:, trial]) == 60)
+        np.testing.assert_array_equal(np.asarray(buf.trials.obs[:, trial]), obs[steps].swapaxes(0, 1))
+        np.testing.assert_array_equal(np.asarray(buf.trials.reward[:, trial]), reward[steps].swapaxes(0, 1))
+        np.testing.assert_array_equal(np.asarray(buf.trials.action[:, trial]), action[steps].swapaxes(0, 1))
+        seq = jax.tree.map(lambda x, k=trial: jnp.swapaxes(x[:, k], 0, 1), buf.trials)
         mean, logvar = posteriors(params, seq)
         recomputed = np.concatenate([mean, logvar], -1)[:60]  # q_0..q_59: what the policy saw at each step
         np.testing.assert_allclose(recomputed, latents[steps], atol=1e-5)
-    # the trial in progress (30 steps) is not committed, and its recording is marked as such
+    # the trial in progress (30 steps) is written into slot 2, and is not complete
     assert np.array_equal(np.asarray(state.vae.position), np.full(CFG.num_envs, 30))
-    assert np.all(np.asarray(state.vae.recording.valid[:, :30])) and not np.any(state.vae.recording.valid[:, 30:])
+    assert np.all(np.asarray(buf.current) == 2) and np.all(np.asarray(buf.length[:, 2]) == 30)
+    np.testing.assert_array_equal(np.asarray(buf.trials.obs[:, 2, :30]), obs[120:].swapaxes(0, 1))
 
 
-def test_ring_buffer_commits_whole_trials_of_any_length_and_wraps():
-    E, L, N = 2, 4, 5
-    state = varibad.VAEState(None, None, varibad.TrialBuffer(varibad.empty_trials(N, L, 1, 2, True), jnp.int32(0),
-                                                             jnp.int32(0)),
-                             varibad.empty_trials(E, L, 1, 2, True), jnp.zeros(E, jnp.int32))
+def test_trial_rings_keep_each_envs_latest_complete_trials_of_any_length_and_sample_only_those():
+    E, L, N = 2, 4, 4  # K = N / E + 1 = 3 slots per env
+    trials = varibad.empty_trials((E, 3), L, 1, 2, True)._replace(valid=None)
+    buffer = varibad.TrialBuffer(trials, jnp.zeros((E, 3), jnp.int32), jnp.zeros(E, jnp.int32))
+    state = varibad.VAEState(None, None, buffer, jnp.zeros(E, jnp.int32))
     for step in range(8):  # env 0 ends a trial every 2 steps, env 1 every 4
         done = jnp.array([step % 2 == 1, step % 4 == 3])
         state = varibad.record(state, jnp.full((E, 1), float(step)), jnp.zeros(E, jnp.int32), jnp.full(E, step * 1.0),
                                jnp.full((E, 1), step + 1.0), done)
-    # commits: (e0, steps 0-1), (e0, 2-3), (e1, 0-3), (e0, 4-5), (e0, 6-7), (e1, 4-7) -> wraps into slot 0
+    # env 0: steps 0-1 -> slot 0, 2-3 -> 1, 4-5 -> 2, 6-7 -> 0 (evicting 0-1), now writing slot 1 (evicting 2-3)
+    # env 1: steps 0-3 -> slot 0, 4-7 -> 1, now writing slot 2
     buf = state.buffer
-    assert int(buf.size) == N and int(buf.next_slot) == 1
-    np.testing.assert_array_equal(np.asarray(buf.trials.valid), np.arange(L)[None] < np.array([4, 2, 4, 2, 2])[:, None])
-    np.testing.assert_array_equal(np.asarray(buf.trials.reward[0]), [4, 5, 6, 7])
-    np.testing.assert_array_equal(np.asarray(buf.trials.reward[1:, :2]), [[2, 3], [0, 1], [4, 5], [6, 7]])
-    np.testing.assert_array_equal(np.asarray(buf.trials.next_obs[2, :, 0]), [1, 2, 3, 4])
+    np.testing.assert_array_equal(np.asarray(buf.current), [1, 2])
     np.testing.assert_array_equal(np.asarray(state.position), [0, 0])
-    np.testing.assert_array_equal(np.asarray(state.recording.valid), np.zeros((E, L), bool))
+    np.testing.assert_array_equal(np.asarray(buf.complete()), [[True, False, True], [True, True, False]])
+    np.testing.assert_array_equal(np.asarray(buf.trials.reward[0, 0, :2]), [6, 7])
+    np.testing.assert_array_equal(np.asarray(buf.trials.reward[0, 2, :2]), [4, 5])
+    np.testing.assert_array_equal(np.asarray(buf.trials.reward[1, :2]), [[0, 1, 2, 3], [4, 5, 6, 7]])
+    np.testing.assert_array_equal(np.asarray(buf.trials.next_obs[1, 0, :, 0]), [1, 2, 3, 4])
+    # sampling draws the four complete trials, uniformly, each with its own valid mask
+    drawn = varibad.sample_trials(buf, jax.random.PRNGKey(0), 4000)
+    rewards = np.asarray(drawn.reward).astype(int)
+    lengths = {(6, 7, 0, 0): 2, (4, 5, 0, 0): 2, (0, 1, 2, 3): 4, (4, 5, 6, 7): 4}  # the complete trials
+    counts = {trial: 0 for trial in lengths}
+    for r, valid in zip(rewards, np.asarray(drawn.valid), strict=True):
+        counts[tuple(r)] += 1  # KeyError: an evicted or in-progress trial was drawn
+        np.testing.assert_array_equal(valid, np.arange(L) < lengths[tuple(r)])
+    assert all(850 < c < 1150 for c in counts.values()), counts
 
 
 # --- the RL loss does not train the encoder ------------------------------------------------------
@@ -224,7 +235,7 @@ def test_ppo_only_update_leaves_vae_unchanged_and_vae_steps_train_it(state0):
     state = state0
     two_updates = lambda cfg: jax.jit(make_train(cfg.replace(updates_per_chunk=2)).run_chunk)
     after, metrics = two_updates(CFG.replace(vae_updates=0))(state)
-    assert int(after.vae.buffer.size) == CFG.num_envs  # trials of 60 steps were committed during update 2
+    assert int(after.vae.buffer.complete().sum()) == CFG.num_envs  # trials of 60 steps ended during update 2
     assert leaves_equal(after.vae.params, state.vae.params)
     assert not leaves_equal(after.params, state.params)
     assert float(metrics["vae_loss"]) == 0.0

@@ -9,8 +9,8 @@ are those of one device up to the order of float reductions.
 * members divisible by the device count: the member axis is split, each device trains whole
   seeds and nothing crosses devices (the efficient case for sweeps);
 * otherwise the env axis of every member is split (`num_envs` must divide evenly): the
-  per-env parts of the state (`TrainState.env`, the VAE's trials in progress) are sharded,
-  parameters, optimiser and normaliser states and the VAE's trial buffer are replicated.
+  per-env parts of the state (`TrainState.env`, the VAE's per-env trial slots) are sharded,
+  parameters, optimiser and normaliser states are replicated.
 
 Multi-host runs call `jax.distributed.initialize()` first; `jax.devices()` then spans hosts.
 """
@@ -39,9 +39,9 @@ def pick_devices(count: int | None) -> list:
 
 
 def _per_env(path) -> bool:
-    """Leaves with an env axis after the member axis: `TrainState.env` and the VAE's recording/position."""
+    """Leaves with an env axis after the member axis: `TrainState.env` and the VAE's trial buffer/position."""
     names = [getattr(k, "name", None) for k in path]
-    return names[:1] == ["env"] or names[:2] in (["vae", "recording"], ["vae", "position"])
+    return names[:1] == ["env"] or names[:2] in (["vae", "buffer"], ["vae", "position"])
 
 
 def state_shardings(state, devices: list, members: int, num_envs: int):

@@ -304,7 +304,7 @@ def make_train(config: Config) -> Trainer:
     trial = make_trial(config)
     vae = None
     if config.encoder == "varibad":
-        varibad.check_config(config, config.num_envs)
+        varibad.check_config(config)
         varibad.reward_likelihood(config, trial.discrete)  # validates the name
         vae = varibad.VAE(config, trial.obs_dim, trial.action_dim, trial.discrete)
     return Trainer(config, trial, Agent(config, trial.action_dim, trial.discrete), vae)

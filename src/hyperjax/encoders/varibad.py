@@ -24,11 +24,15 @@ reached (`TimeStep.next_obs`, before any episode reset) and a_t the action the e
 policy gets (mean, logvar) of q_t as a constant (`stop_gradient` in the rollout; PPO uses the latents
 stored during the rollout).
 
-Data. Every env records its trial in progress, `(E, L_max)` with `L_max = max_trial_length`, one step at
-a time at its position in the trial; when the trial ends the whole trial (with its `valid` mask) is
-committed to a ring buffer of `vae_buffer_trials` trials, from which each VAE step samples
-`vae_batch_trials` uniformly. Trials may straddle rollouts and have any length (MuJoCo terminations end
-episodes early), and nothing depends on `num_steps`: a trial enters the buffer only once complete.
+Data. Every env owns a ring of `K = ceil(vae_buffer_trials / E) + 1` trial slots, `(E, K, L_max)` with
+`L_max = max_trial_length`: it writes its trial in progress one step at a time into its current slot, at its
+position in the trial, and moves to the next slot (evicting that env's oldest trial) when the trial ends.
+The other K - 1 slots hold its most recent complete trials, so the buffer keeps at least
+`vae_buffer_trials` of them (`E * (K - 1)`), and each VAE step samples `vae_batch_trials` uniformly among
+the complete ones. Each step writes E transitions in place; no trial is ever copied (a commit that copied
+every env's whole trial each step was 17% of an ant_dir_bias update at 16,384 envs on an H200). Trials may
+straddle rollouts and have any length (MuJoCo terminations end episodes early), and nothing depends on
+`num_steps`: a trial is sampled only once complete.
 """
 
 from __future__ import annotations
@@ -277,47 +281,58 @@ def elbo_loss(vae: VAE, params, batch: TrialRecord, key: jax.Array):
 
 
 class TrialBuffer(NamedTuple):
-    trials: TrialRecord  # (N, L, ...)
-    next_slot: jax.Array  # () int32
-    size: jax.Array  # () int32, filled slots (<= N)
+    """Each env's ring of K trial slots; slot `current[e]` holds env e's trial in progress."""
+
+    trials: TrialRecord  # (E, K, L, ...) with valid=None: `length` says which steps hold data
+    length: jax.Array  # (E, K) int32, transitions written into each slot (0: never used)
+    current: jax.Array  # (E,) int32, the slot each env is writing
+
+    def complete(self) -> jax.Array:
+        """(E, K) bool: the slots that hold a complete trial."""
+        K = self.length.shape[1]
+        return (self.length > 0) & (jnp.arange(K) != self.current[:, None])
 
 
 class VAEState(NamedTuple):
     params: Any
     opt_state: Any
     buffer: TrialBuffer
-    recording: TrialRecord  # (E, L, ...) each env's trial in progress
     position: jax.Array  # (E,) int32, index of the next transition within the env's trial
 
 
-def empty_trials(n: int, length: int, obs_dim: int, action_dim: int, discrete: bool) -> TrialRecord:
-    action = jnp.zeros((n, length), jnp.int32) if discrete else jnp.zeros((n, length, action_dim))
-    return TrialRecord(jnp.zeros((n, length, obs_dim)), action, jnp.zeros((n, length)),
-                       jnp.zeros((n, length, obs_dim)), jnp.zeros((n, length), bool))
+def empty_trials(shape: tuple[int, ...], length: int, obs_dim: int, action_dim: int, discrete: bool) -> TrialRecord:
+    """All-zero trials of batch shape `shape` (e.g. (E, K)), `length` transitions each."""
+    s = (*shape, length)
+    action = jnp.zeros(s, jnp.int32) if discrete else jnp.zeros((*s, action_dim))
+    return TrialRecord(jnp.zeros((*s, obs_dim)), action, jnp.zeros(s), jnp.zeros((*s, obs_dim)), jnp.zeros(s, bool))
+
+
+def slots_per_env(buffer_trials: int, num_envs: int) -> int:
+    """K: enough complete trials per env for `buffer_trials` in all, plus the slot in progress."""
+    return -(-buffer_trials // num_envs) + 1
 
 
 def record(state: VAEState, obs, action, reward, next_obs, done) -> VAEState:
-    """Write one step of every env `(E, ...)` into its trial; commit trials that ended (`done (E,)`)."""
-    E = done.shape[0]
-    env, t = jnp.arange(E), state.position
-    step = TrialRecord(obs, action, reward, next_obs, jnp.ones(E, bool))
-    recording = jax.tree.map(lambda r, x: r.at[env, t].set(x), state.recording, step)
-
+    """Write one step of every env `(E, ...)` into its current slot; envs whose trial ended (`done (E,)`) move on."""
     buffer = state.buffer
-    N = buffer.trials.reward.shape[0]
-    slot = (buffer.next_slot + jnp.cumsum(done) - 1) % N
-    slot = jnp.where(done, slot, N)  # out of range: dropped
-    trials = jax.tree.map(lambda b, r: b.at[slot].set(r, mode="drop"), buffer.trials, recording)
-    n_done = jnp.sum(done, dtype=jnp.int32)
-    buffer = TrialBuffer(trials, (buffer.next_slot + n_done) % N, jnp.minimum(buffer.size + n_done, N))
-
-    recording = recording._replace(valid=recording.valid & ~done[:, None])
-    return state._replace(buffer=buffer, recording=recording, position=jnp.where(done, 0, t + 1))
+    E, K = buffer.length.shape
+    env, slot, t = jnp.arange(E), buffer.current, state.position
+    step = TrialRecord(obs, action, reward, next_obs, None)
+    trials = jax.tree.map(lambda b, x: b.at[env, slot, t].set(x), buffer.trials, step)
+    length = buffer.length.at[env, slot].set(t + 1)
+    current = jnp.where(done, (slot + 1) % K, slot)
+    return state._replace(buffer=TrialBuffer(trials, length, current), position=jnp.where(done, 0, t + 1))
 
 
 def sample_trials(buffer: TrialBuffer, key: jax.Array, n: int) -> TrialRecord:
-    idx = jax.random.randint(key, (n,), 0, jnp.maximum(buffer.size, 1))
-    return jax.tree.map(lambda x: x[idx], buffer.trials)
+    """`n` complete trials drawn uniformly with replacement, `(n, L, ...)` with their `valid` masks."""
+    E, K = buffer.length.shape
+    complete = buffer.complete().reshape(-1)
+    idx = jax.random.choice(key, E * K, (n,), p=complete / jnp.maximum(jnp.sum(complete), 1))
+    e, k = idx // K, idx % K
+    L = buffer.trials.reward.shape[2]
+    trials = jax.tree.map(lambda x: x[e, k], buffer.trials)
+    return trials._replace(valid=jnp.arange(L) < buffer.length[e, k][:, None])
 
 
 # --- training --------------------------------------------------------------------------------
@@ -327,10 +342,9 @@ def make_optimizer(config: Config) -> optax.GradientTransformation:
     return optax.adam(config.vae_lr)
 
 
-def check_config(config: Config, num_envs: int) -> None:
-    if config.vae_buffer_trials < num_envs:
-        raise ConfigError(f"invalid value for vae_buffer_trials={config.vae_buffer_trials}: must be at least "
-                          f"num_envs={num_envs} (every env may finish a trial on the same step)")
+def check_config(config: Config) -> None:
+    if config.vae_buffer_trials <= 0:
+        raise ConfigError(f"invalid value for vae_buffer_trials={config.vae_buffer_trials}: must be positive")
     if config.vae_batch_trials <= 0:
         raise ConfigError(f"invalid value for vae_batch_trials={config.vae_batch_trials}: must be positive")
     if config.vae_updates < 0:
@@ -339,12 +353,12 @@ def check_config(config: Config, num_envs: int) -> None:
 
 def init_state(vae: VAE, key: jax.Array, num_envs: int, max_trial_length: int) -> VAEState:
     cfg = vae.config
-    one = empty_trials(1, 1, vae.obs_dim, vae.action_dim, vae.discrete)
+    one = empty_trials((1,), 1, vae.obs_dim, vae.action_dim, vae.discrete)
     params = vae.init(key, jnp.zeros((1, cfg.gru_size)), one.action[:, 0], one.reward[:, 0], one.next_obs[:, 0])
-    args = (max_trial_length, vae.obs_dim, vae.action_dim, vae.discrete)
-    buffer = TrialBuffer(empty_trials(cfg.vae_buffer_trials, *args), jnp.int32(0), jnp.int32(0))
-    return VAEState(params, make_optimizer(cfg).init(params), buffer, empty_trials(num_envs, *args),
-                    jnp.zeros(num_envs, jnp.int32))
+    shape = (num_envs, slots_per_env(cfg.vae_buffer_trials, num_envs))
+    trials = empty_trials(shape, max_trial_length, vae.obs_dim, vae.action_dim, vae.discrete)._replace(valid=None)
+    buffer = TrialBuffer(trials, jnp.zeros(shape, jnp.int32), jnp.zeros(num_envs, jnp.int32))
+    return VAEState(params, make_optimizer(cfg).init(params), buffer, jnp.zeros(num_envs, jnp.int32))
 
 
 def train_steps(vae: VAE, state: VAEState, key: jax.Array):
@@ -369,6 +383,6 @@ def train_steps(vae: VAE, state: VAEState, key: jax.Array):
         carry, metrics = jax.lax.scan(one_step, carry, jax.random.split(key, cfg.vae_updates))
         return carry, jax.tree.map(jnp.mean, metrics)
 
-    (params, opt_state), metrics = jax.lax.cond(state.buffer.size > 0, train, lambda c: (c, zeros),
+    (params, opt_state), metrics = jax.lax.cond(jnp.any(state.buffer.complete()), train, lambda c: (c, zeros),
                                                 (state.params, state.opt_state))
     return state._replace(params=params, opt_state=opt_state), metrics
