@@ -182,9 +182,11 @@ def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(
 
 
 def test_trial_rings_keep_each_envs_latest_complete_trials_of_any_length_and_sample_only_those():
-    E, L, N = 2, 4, 4  # K = N / E + 1 = 3 slots per env
-    trials = varibad.empty_trials((E, 3), L, 1, 2, True)._replace(valid=None)
-    buffer = varibad.TrialBuffer(trials, jnp.zeros((E, 3), jnp.int32), jnp.zeros(E, jnp.int32))
+    E, L, N = 2, 4, 4
+    K = varibad.slots_per_env(N, E)
+    assert K == 3 and varibad.slots_per_env(5, E) == 4 and varibad.slots_per_env(1, E) == 2
+    trials = varibad.empty_trials((E, K), L, 1, 2, True)._replace(valid=None)
+    buffer = varibad.TrialBuffer(trials, jnp.zeros((E, K), jnp.int32), jnp.zeros(E, jnp.int32))
     state = varibad.VAEState(None, None, buffer, jnp.zeros(E, jnp.int32))
     for step in range(8):  # env 0 ends a trial every 2 steps, env 1 every 4
         done = jnp.array([step % 2 == 1, step % 4 == 3])

@@ -13,7 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hyperjax.checkpoint import Checkpointer
+from hyperjax.checkpoint import Checkpointer, LayoutError
 from hyperjax.config import Config
 from hyperjax.runner import RunError, read_metrics, run
 from hyperjax.train import Trainer, make_train
@@ -119,6 +119,18 @@ def test_corrupted_checkpoint_is_reported(tmp_path):
             f.write_bytes(b"garbage")
     with pytest.raises(RunError, match="cannot be restored"):
         run("tiny", TINY, 1, out, resume=True, progress=False)
+
+
+def test_checkpoint_of_another_state_layout_names_the_differing_leaves(tmp_path):
+    ck = Checkpointer(tmp_path / "c")
+    ck.save(1, {"params": {"w": jnp.ones(3)}, "buffer": {"size": jnp.int32(2)}})
+    ck.close()
+    ck = Checkpointer(tmp_path / "c")
+    same = ck.restore({"params": {"w": jnp.zeros(3)}, "buffer": {"size": jnp.int32(0)}})
+    assert np.array_equal(np.asarray(same["params"]["w"]), np.ones(3))
+    with pytest.raises(LayoutError, match=r"2 leaves differ, e.g. buffer.length, buffer.size"):
+        ck.restore({"params": {"w": jnp.zeros(3)}, "buffer": {"length": jnp.zeros(2, jnp.int32)}})
+    ck.close()
 
 
 @pytest.mark.slow

@@ -95,7 +95,7 @@ def _run_config(path: Path) -> tuple[str, Config, Members]:
 def load_run(path, step: int | None = None) -> Run:
     """Load the run in directory `path` (what `hyperjax run --out` wrote): config.json and the checkpoint
     at `step` (default: the latest), restored as `runner.run --resume` does."""
-    from hyperjax.checkpoint import Checkpointer
+    from hyperjax.checkpoint import Checkpointer, LayoutError
 
     path = Path(path)
     if not path.exists():
@@ -124,6 +124,8 @@ def load_run(path, step: int | None = None) -> Run:
         like = jax.eval_shape(jax.vmap(trainer.init), *members.keys_and_lrs(config.seed))
         try:
             state = ckpt.restore(like, step)
+        except LayoutError as e:
+            raise AnalysisError(str(e)) from None
         except Exception as e:  # orbax raises many kinds: shapes that differ from the config, damaged files
             raise AnalysisError(f"{where} cannot be restored with the config in {path / 'config.json'} "
                                 f"({type(e).__name__}: {_one_line(e, 100)})") from None

@@ -189,7 +189,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     from tqdm import tqdm
 
     from hyperjax import parallel
-    from hyperjax.checkpoint import Checkpointer
+    from hyperjax.checkpoint import Checkpointer, LayoutError
     from hyperjax.metrics_log import MetricsLog
 
     out = Path(out)
@@ -218,6 +218,9 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
             raise RunError(f"no checkpoint to resume in {out / 'checkpoints'}")
         try:
             state = ckpt.restore(state, start_chunk)
+        except LayoutError as e:
+            ckpt.close()
+            raise RunError(f"{e}; it cannot be resumed by this version") from None
         except Exception as e:  # orbax raises many kinds on damaged files
             ckpt.close()
             raise RunError(f"checkpoint {start_chunk} in {out / 'checkpoints'} cannot be restored "
