@@ -50,7 +50,7 @@ class Config:
     decoder: str = "reward"  # reward | state
     reward_likelihood: str = "auto"  # auto | bernoulli | gaussian; auto: Bernoulli (Grid-World), Gaussian (MuJoCo)
     vae_updates: int = 3  # VAE gradient steps per policy update
-    vae_buffer_trials: int = 1000  # trials kept in the on-device buffer
+    vae_buffer_trials: int = 1000  # complete trials kept on the device, at least (each env its latest ceil(N/E))
     vae_batch_trials: int = 25
     vae_subsample_elbos: int = 0  # 0: the ELBO at every t of the trial; else this many t per trial
     vae_subsample_decodes: int = 0  # 0: decode every transition of the trial; else this many per ELBO term
