@@ -5,6 +5,7 @@ import json
 import numpy as np
 
 from hyperjax.report import bold_set, report, split_name
+from hyperjax.runner import curve_mean_se
 
 
 def test_bold_keeps_best_and_ties_drops_clear_losers():
@@ -14,6 +15,18 @@ def test_bold_keeps_best_and_ties_drops_clear_losers():
         "worse": np.array([32.0, 32.4, 31.8, 32.2, 32.1]),  # p < 1e-8
     }
     assert bold_set(samples) == {"best", "tie"}
+
+
+def test_curve_band_ignores_chunks_without_trials_silently():
+    import warnings
+
+    r = np.array([[np.nan, np.nan, np.nan], [1.0, np.nan, 3.0], [1.0, 2.0, 3.0], [5.0, np.nan, np.nan]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "mean of empty slice" from the first MuJoCo chunks
+        mean, se = curve_mean_se(r)
+    assert np.isnan(mean[0]) and se[0] == 0
+    np.testing.assert_allclose(mean[1:], [2.0, 2.0, 5.0])
+    np.testing.assert_allclose(se[1:], [np.std([1, 3], ddof=1) / np.sqrt(2), np.std([1, 2, 3], ddof=1) / np.sqrt(3), 0])
 
 
 def test_bold_threshold_is_two_tailed_p_005():

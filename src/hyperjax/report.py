@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from hyperjax.runner import mean_se
+from hyperjax.runner import curve_mean_se, mean_se
 
 # Table 1 of the paper (mean, s.e. over 5 seeds); SPEC section 5.
 PAPER_TABLE1 = {
@@ -184,10 +184,9 @@ def plot_curves(runs: list[Run], envs: list[str], out: Path) -> None:
     for ax, e in zip(axes[0], envs, strict=True):
         for r in sorted((r for r in runs if r.env == e), key=lambda r: list(METHOD_NAMES).index(r.method)
                         if r.method in METHOD_NAMES else 99):
-            mean = np.nanmean(r.returns, axis=1)
+            mean, se = curve_mean_se(r.returns)
             (line,) = ax.plot(r.frames, mean, label=METHOD_NAMES.get(r.method, r.method))
             if r.returns.shape[1] > 1:
-                se = np.nanstd(r.returns, axis=1, ddof=1) / np.sqrt(r.returns.shape[1])
                 ax.fill_between(r.frames, mean - se, mean + se, alpha=0.2, color=line.get_color())
         ax.set_title(ENV_TITLES[e])
         ax.set_xlabel("frames")

@@ -84,6 +84,19 @@ def mean_se(x) -> tuple[float, float]:
     return float(np.mean(x)), se
 
 
+def curve_mean_se(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-chunk mean and s.e. over members of `returns (C, S)`, ignoring NaN (chunks in which a member finished
+    no trial: the first chunks of long MuJoCo trials); NaN where no member has a value, s.e. 0 with one."""
+    finite = np.isfinite(returns)
+    n = finite.sum(axis=1)
+    filled = np.where(finite, returns, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(n > 0, filled.sum(axis=1) / n, np.nan)
+        var = np.where(finite, (returns - mean[:, None]) ** 2, 0.0).sum(axis=1) / (n - 1)
+        se = np.where(n > 1, np.sqrt(var / n), 0.0)
+    return mean, se
+
+
 def device_name() -> str:
     d = jax.devices()[0]
     return f"{d.platform}:{getattr(d, 'device_kind', d.platform)}"
@@ -139,11 +152,10 @@ def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarr
     fig, ax = plt.subplots(figsize=(6, 4))
     for i, lr in enumerate(members.lrs):
         r = returns[:, i * members.seeds:(i + 1) * members.seeds]
-        mean = np.nanmean(r, axis=1)
+        mean, se = curve_mean_se(r)
         label = f"lr {lr:g}" if len(members.lrs) > 1 else f"mean of {members.seeds} seed(s)"
         (line,) = ax.plot(frames, mean, label=label)
         if members.seeds > 1:
-            se = np.nanstd(r, axis=1, ddof=1) / np.sqrt(members.seeds)
             ax.fill_between(frames, mean - se, mean + se, alpha=0.25, color=line.get_color())
     ax.set_xlabel("frames (env steps per seed)")
     ax.set_ylabel("trial return")
