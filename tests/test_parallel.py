@@ -18,7 +18,7 @@ SCRIPT = textwrap.dedent("""
     from hyperjax.train import make_train
 
     assert jax.device_count() == 2, jax.devices()
-    # VariBAD + hypernetwork: per-env state (env carry, VAE trials in progress) and a replicated trial buffer
+    # VariBAD + hypernetwork: per-env state (env carry, the VAE's per-env trial slots) split over the devices
     cfg = Config(env="grid_world", encoder="varibad", architecture="hypernetwork", init="bias", base_size="XS",
                  frames=3 * 8 * 60, num_envs=8, num_steps=60, gru_size=16, num_minibatches=2, updates_per_chunk=1,
                  vae_buffer_trials=16, vae_batch_trials=4, lr=1e-3)
