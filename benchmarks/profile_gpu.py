@@ -109,6 +109,16 @@ def kernel_summary(trace_dir: Path, top: int) -> None:
     print(f"top {top} kernels by total time:")
     for name, dur in by_name.most_common(top):
         print(f"  {dur / 1e6:8.4f} s {100 * dur / total:5.1f}%  x{count[name]:<6d} {name[:110]}")
+    # kernels that ran n times per update belong to a loop of n iterations (e.g. 2 x 512 PPO minibatch steps:
+    # n = 1024 and its multiples), so this says how many kernels each loop iteration launches and what they cost
+    groups = collections.defaultdict(lambda: [0, 0.0])
+    for name, n in count.items():
+        groups[n][0] += 1
+        groups[n][1] += by_name[name]
+    print("kernels grouped by launches per update (n: distinct kernels, total time, time per launch):")
+    for n, (kinds, dur) in sorted(groups.items(), key=lambda g: -g[1][1])[:12]:
+        print(f"  x{n:<7d} {kinds:5d} kernels  {dur / 1e6:8.4f} s  {100 * dur / total:5.1f}%  "
+              f"{dur / (kinds * n):8.1f} us each")
 
 
 def main() -> None:
