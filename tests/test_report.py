@@ -91,3 +91,21 @@ def test_scaling_plot_over_base_sizes_and_table_keeps_the_registered_size(tmp_pa
     assert cells[("bias", "grid")].config["base_size"] == "XS"  # grid_bias is registered at XS
     report(tmp_path / "runs", tmp_path / "out")
     assert (tmp_path / "out" / "scaling.png").stat().st_size > 0
+
+
+def test_chunks_without_finished_trials_log_no_nan_returns(tmp_path, caplog):
+    import logging
+
+    from hyperjax.metrics_log import MetricsLog
+    from hyperjax.train import METRIC_KEYS
+
+    log = MetricsLog(tmp_path, ["seed_0", "seed_1"])
+    metrics = {k: np.float32(0.5) for k in METRIC_KEYS} | {"trials": np.array([0, 0])}
+    with caplog.at_level(logging.WARNING):
+        log.write(chunk=0, frames=100, returns=np.array([np.nan, np.nan]), metrics=metrics, sps=1.0, train_seconds=1.0)
+        log.write(chunk=1, frames=200, returns=np.array([2.0, np.nan]), metrics=metrics | {"trials": np.array([3, 0])},
+                  sps=1.0, train_seconds=2.0)
+    log.close()
+    assert not [r for r in caplog.records if "NaN" in r.getMessage()]  # tensorboardX warns on every NaN scalar
+    rows = (tmp_path / "metrics.csv").read_text().splitlines()
+    assert rows[1].split(",")[2] == "nan" and rows[2].split(",")[2] == "2"  # the CSV keeps the gap as nan

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
@@ -47,10 +48,12 @@ class MetricsLog:
                             *(f"{losses[k]:.6g}" for k in METRIC_KEYS), int(np.sum(metrics["trials"])),
                             f"{sps:.1f}", f"{train_seconds:.3f}"])
         self._file.flush()
-        if self._tb is not None:
-            self._tb.add_scalar("return/mean", mean, frames)
+        if self._tb is not None:  # a chunk in which no trial finished has no return: no point, rather than NaN
+            if math.isfinite(mean):
+                self._tb.add_scalar("return/mean", mean, frames)
             for label, r in zip(self.labels, returns, strict=True):
-                self._tb.add_scalar(f"return/{label}", float(r), frames)
+                if math.isfinite(float(r)):
+                    self._tb.add_scalar(f"return/{label}", float(r), frames)
             for k, v in losses.items():
                 self._tb.add_scalar(f"loss/{k}", v, frames)
             self._tb.add_scalar("perf/env_steps_per_second", sps, frames)
