@@ -4,8 +4,8 @@ import json
 
 import numpy as np
 
+from hyperjax.metrics_log import curve_mean_se
 from hyperjax.report import bold_set, report, split_name
-from hyperjax.runner import curve_mean_se
 
 
 def test_bold_keeps_best_and_ties_drops_clear_losers():

@@ -11,6 +11,19 @@ import numpy as np
 from hyperjax.train import METRIC_KEYS
 
 
+def curve_mean_se(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-chunk mean and s.e. over members of `returns (C, S)`, ignoring NaN (chunks in which a member finished
+    no trial: the first chunks of long MuJoCo trials); NaN where no member has a value, s.e. 0 with one."""
+    finite = np.isfinite(returns)
+    n = finite.sum(axis=1)
+    filled = np.where(finite, returns, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(n > 0, filled.sum(axis=1) / n, np.nan)
+        var = np.where(finite, (returns - mean[:, None]) ** 2, 0.0).sum(axis=1) / (n - 1)
+        se = np.where(n > 1, np.sqrt(var / n), 0.0)
+    return mean, se
+
+
 class MetricsLog:
     """Appends rows to `out/metrics.csv`; `keep_chunks=k` (resume) first drops rows of chunks >= k."""
 
@@ -39,10 +52,9 @@ class MetricsLog:
         self.labels = labels
 
     def write(self, *, chunk: int, frames: int, returns: np.ndarray, metrics: dict, sps: float,
-              train_seconds: float):
-        finite = returns[np.isfinite(returns)]
-        mean = float(finite.mean()) if finite.size else float("nan")
-        se = float(finite.std(ddof=1) / np.sqrt(finite.size)) if finite.size > 1 else 0.0
+              train_seconds: float) -> float:
+        """Log one chunk; returns its mean return over members (NaN if no member finished a trial)."""
+        mean, se = (float(x[0]) for x in curve_mean_se(returns[None]))
         losses = {k: float(np.mean(metrics[k])) for k in METRIC_KEYS}
         self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
                             *(f"{losses[k]:.6g}" for k in METRIC_KEYS), int(np.sum(metrics["trials"])),
@@ -57,6 +69,7 @@ class MetricsLog:
             for k, v in losses.items():
                 self._tb.add_scalar(f"loss/{k}", v, frames)
             self._tb.add_scalar("perf/env_steps_per_second", sps, frames)
+        return mean
 
     def close(self):
         self._file.close()

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax.config import Config, from_dict
+from hyperjax.metrics_log import curve_mean_se
 from hyperjax.train import METRIC_KEYS, make_train
 
 
@@ -82,19 +83,6 @@ def mean_se(x) -> tuple[float, float]:
     x = np.asarray(x, dtype=float)
     se = float(np.std(x, ddof=1) / math.sqrt(len(x))) if len(x) > 1 else 0.0
     return float(np.mean(x)), se
-
-
-def curve_mean_se(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-chunk mean and s.e. over members of `returns (C, S)`, ignoring NaN (chunks in which a member finished
-    no trial: the first chunks of long MuJoCo trials); NaN where no member has a value, s.e. 0 with one."""
-    finite = np.isfinite(returns)
-    n = finite.sum(axis=1)
-    filled = np.where(finite, returns, 0.0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        mean = np.where(n > 0, filled.sum(axis=1) / n, np.nan)
-        var = np.where(finite, (returns - mean[:, None]) ** 2, 0.0).sum(axis=1) / (n - 1)
-        se = np.where(n > 1, np.sqrt(var / n), 0.0)
-    return mean, se
 
 
 def device_name() -> str:
@@ -269,10 +257,10 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                 chunk += 1
                 returns = chunk_returns(metrics)
                 sps = frames_per_chunk * members.size / dt
-                log.write(chunk=chunk - 1, frames=chunk * frames_per_chunk, returns=returns, metrics=metrics,
-                          sps=sps, train_seconds=train_seconds)
+                mean = log.write(chunk=chunk - 1, frames=chunk * frames_per_chunk, returns=returns,
+                                 metrics=metrics, sps=sps, train_seconds=train_seconds)
                 bar.update(frames_per_chunk)
-                bar.set_postfix(ret=f"{np.nanmean(returns):.2f}", sps=f"{sps:,.0f}")
+                bar.set_postfix(ret=f"{mean:.2f}", sps=f"{sps:,.0f}")
                 due = chunk % config.checkpoint_every == 0 and t_host - last_save >= config.checkpoint_min_seconds
                 if due or chunk == config.num_chunks or stop.requested:
                     ckpt.save(chunk, state)
