@@ -140,8 +140,9 @@ def main() -> None:
     state = jax.jit(trainer.init)(jax.random.key(0))
     if state.vae is not None:  # a full buffer, so the VAE steps run (an empty one skips them)
         buffer = state.vae.buffer
-        full = buffer._replace(length=jnp.full_like(buffer.length, buffer.trials.reward.shape[2]))
-        state = state._replace(vae=state.vae._replace(buffer=full))
+        in_progress = jnp.arange(buffer.length.shape[1]) == buffer.current[:, None]  # stay empty: position 0
+        full = jnp.where(in_progress, buffer.length, buffer.trials.reward.shape[2])
+        state = state._replace(vae=state.vae._replace(buffer=buffer._replace(length=full)))
     frames = config.num_envs * config.num_steps
     print(f"{args.exp}: {config.num_envs} envs x {config.num_steps} steps = {frames:,} frames per update, "
           f"{config.ppo_epochs} epochs x {config.minibatches} minibatches, {config.accumulation_passes} "

@@ -176,7 +176,7 @@ def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(
         recomputed = np.concatenate([mean, logvar], -1)[:60]  # q_0..q_59: what the policy saw at each step
         np.testing.assert_allclose(recomputed, latents[steps], atol=1e-5)
     # the trial in progress (30 steps) is written into slot 2, and is not complete
-    assert np.array_equal(np.asarray(state.vae.position), np.full(CFG.num_envs, 30))
+    assert np.array_equal(np.asarray(buf.position()), np.full(CFG.num_envs, 30))
     assert np.all(np.asarray(buf.current) == 2) and np.all(np.asarray(buf.length[:, 2]) == 30)
     np.testing.assert_array_equal(np.asarray(buf.trials.obs[:, 2, :30]), obs[120:].swapaxes(0, 1))
 
@@ -187,7 +187,7 @@ def test_trial_rings_keep_each_envs_latest_complete_trials_of_any_length_and_sam
     assert K == 3 and varibad.slots_per_env(5, E) == 4 and varibad.slots_per_env(1, E) == 2
     trials = varibad.empty_trials((E, K), L, 1, 2, True)._replace(valid=None)
     buffer = varibad.TrialBuffer(trials, jnp.zeros((E, K), jnp.int32), jnp.zeros(E, jnp.int32))
-    state = varibad.VAEState(None, None, buffer, jnp.zeros(E, jnp.int32))
+    state = varibad.VAEState(None, None, buffer)
     for step in range(8):  # env 0 ends a trial every 2 steps, env 1 every 4
         done = jnp.array([step % 2 == 1, step % 4 == 3])
         state = varibad.record(state, jnp.full((E, 1), float(step)), jnp.zeros(E, jnp.int32), jnp.full(E, step * 1.0),
@@ -196,7 +196,7 @@ def test_trial_rings_keep_each_envs_latest_complete_trials_of_any_length_and_sam
     # env 1: steps 0-3 -> slot 0, 4-7 -> 1, now writing slot 2
     buf = state.buffer
     np.testing.assert_array_equal(np.asarray(buf.current), [1, 2])
-    np.testing.assert_array_equal(np.asarray(state.position), [0, 0])
+    np.testing.assert_array_equal(np.asarray(buf.position()), [0, 0])
     np.testing.assert_array_equal(np.asarray(buf.complete()), [[True, False, True], [True, True, False]])
     np.testing.assert_array_equal(np.asarray(buf.trials.reward[0, 0, :2]), [6, 7])
     np.testing.assert_array_equal(np.asarray(buf.trials.reward[0, 2, :2]), [4, 5])

@@ -39,9 +39,9 @@ def pick_devices(count: int | None) -> list:
 
 
 def _per_env(path) -> bool:
-    """Leaves with an env axis after the member axis: `TrainState.env` and the VAE's trial buffer/position."""
+    """Leaves with an env axis after the member axis: `TrainState.env` and the VAE's trial buffer."""
     names = [getattr(k, "name", None) for k in path]
-    return names[:1] == ["env"] or names[:2] in (["vae", "buffer"], ["vae", "position"])
+    return names[:1] == ["env"] or names[:2] == ["vae", "buffer"]
 
 
 def state_shardings(state, devices: list, members: int, num_envs: int):

@@ -284,7 +284,8 @@ class TrialBuffer(NamedTuple):
     """Each env's ring of K trial slots; slot `current[e]` holds env e's trial in progress."""
 
     trials: TrialRecord  # (E, K, L, ...) with valid=None: `length` says which steps hold data
-    length: jax.Array  # (E, K) int32, transitions written into each slot (0: never used)
+    length: jax.Array  # (E, K) int32, transitions written into each slot (0: unused; the current slot's: the
+    #                    env's position in its trial in progress)
     current: jax.Array  # (E,) int32, the slot each env is writing
 
     def complete(self) -> jax.Array:
@@ -292,12 +293,15 @@ class TrialBuffer(NamedTuple):
         K = self.length.shape[1]
         return (self.length > 0) & (jnp.arange(K) != self.current[:, None])
 
+    def position(self) -> jax.Array:
+        """(E,) int32: index of each env's next transition within its trial in progress."""
+        return self.length[jnp.arange(self.current.shape[0]), self.current]
+
 
 class VAEState(NamedTuple):
     params: Any
     opt_state: Any
     buffer: TrialBuffer
-    position: jax.Array  # (E,) int32, index of the next transition within the env's trial
 
 
 def empty_trials(shape: tuple[int, ...], length: int, obs_dim: int, action_dim: int, discrete: bool) -> TrialRecord:
@@ -316,12 +320,13 @@ def record(state: VAEState, obs, action, reward, next_obs, done) -> VAEState:
     """Write one step of every env `(E, ...)` into its current slot; envs whose trial ended (`done (E,)`) move on."""
     buffer = state.buffer
     E, K = buffer.length.shape
-    env, slot, t = jnp.arange(E), buffer.current, state.position
+    env, slot, t = jnp.arange(E), buffer.current, buffer.position()
     step = TrialRecord(obs, action, reward, next_obs, None)
     trials = jax.tree.map(lambda b, x: b.at[env, slot, t].set(x), buffer.trials, step)
     length = buffer.length.at[env, slot].set(t + 1)
     current = jnp.where(done, (slot + 1) % K, slot)
-    return state._replace(buffer=TrialBuffer(trials, length, current), position=jnp.where(done, 0, t + 1))
+    length = length.at[env, current].set(jnp.where(done, 0, t + 1))  # a new trial starts empty (evicting the slot)
+    return state._replace(buffer=TrialBuffer(trials, length, current))
 
 
 def sample_trials(buffer: TrialBuffer, key: jax.Array, n: int) -> TrialRecord:
@@ -358,7 +363,7 @@ def init_state(vae: VAE, key: jax.Array, num_envs: int, max_trial_length: int) -
     shape = (num_envs, slots_per_env(cfg.vae_buffer_trials, num_envs))
     trials = empty_trials(shape, max_trial_length, vae.obs_dim, vae.action_dim, vae.discrete)._replace(valid=None)
     buffer = TrialBuffer(trials, jnp.zeros(shape, jnp.int32), jnp.zeros(num_envs, jnp.int32))
-    return VAEState(params, make_optimizer(cfg).init(params), buffer, jnp.zeros(num_envs, jnp.int32))
+    return VAEState(params, make_optimizer(cfg).init(params), buffer)
 
 
 def train_steps(vae: VAE, state: VAEState, key: jax.Array):
