@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 
-from hyperjax.metrics_log import curve_mean_se
+from hyperjax.metrics_log import curve_mean_se, curve_points
 from hyperjax.report import bold_set, report, split_name
 
 
@@ -27,6 +27,38 @@ def test_curve_band_ignores_chunks_without_trials_silently():
     assert np.isnan(mean[0]) and se[0] == 0
     np.testing.assert_allclose(mean[1:], [2.0, 2.0, 5.0])
     np.testing.assert_allclose(se[1:], [np.std([1, 3], ddof=1) / np.sqrt(2), np.std([1, 2, 3], ddof=1) / np.sqrt(3), 0])
+
+
+def lockstep_returns(chunks: int = 97, every: int = 4, seeds: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """Chunks of one 100-step update with 400-step trials and every env in step (Cheetah-Dir: no early
+    termination): a return in every 4th chunk only, rising over training."""
+    frames = 204_800 * np.arange(1, chunks + 1)
+    returns = np.full((chunks, seeds), np.nan)
+    done = np.arange(chunks) % every == every - 2  # the last chunk (96) has none
+    returns[done] = np.arange(done.sum())[:, None] * 10.0 + np.arange(seeds)[None]
+    return frames, returns
+
+
+def test_final_metric_uses_the_last_chunk_with_trials_when_the_last_1pc_has_none():
+    from hyperjax.runner import final_metric
+
+    frames, returns = lockstep_returns()
+    assert np.isnan(returns[-1]).all()  # the last 1% (one chunk) finished no trial
+    np.testing.assert_allclose(final_metric(frames, returns), returns[94])  # the last chunk that did
+    # a window that holds chunks with trials averages those (and only those)
+    np.testing.assert_allclose(final_metric(frames, returns, fraction=0.1), np.nanmean(returns[-9:], axis=0))
+    returns[:, 1] = np.nan  # a member that never finished a trial has no value; the others are unaffected
+    out = final_metric(frames, returns)
+    assert np.isnan(out[1]) and np.allclose(out[[0, 2]], returns[94, [0, 2]])
+
+
+def test_curve_joins_only_the_chunks_with_trials():
+    frames, returns = lockstep_returns()
+    x, mean, se = curve_points(frames, returns)
+    assert len(x) == 24 and np.isfinite(mean).all()
+    np.testing.assert_array_equal(x, frames[np.isfinite(returns[:, 0])])
+    np.testing.assert_allclose(mean, np.nanmean(returns, axis=1)[np.isfinite(returns[:, 0])])
+    assert se.shape == mean.shape
 
 
 def test_bold_threshold_is_two_tailed_p_005():

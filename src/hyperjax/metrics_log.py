@@ -24,6 +24,15 @@ def curve_mean_se(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return mean, se
 
 
+def curve_points(frames: np.ndarray, returns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(frames, mean, s.e.) of the chunks in which some member finished a trial: the points a curve joins.
+    With trials longer than a chunk and every env in step (MuJoCo: 400-step trials, 100-step updates) most
+    chunks have none, and a line through their NaNs would not be drawn at all."""
+    mean, se = curve_mean_se(returns)
+    keep = np.isfinite(mean)
+    return np.asarray(frames)[keep], mean[keep], se[keep]
+
+
 class MetricsLog:
     """Appends rows to `out/metrics.csv`; `keep_chunks=k` (resume) first drops rows of chunks >= k."""
 

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from hyperjax.metrics_log import curve_mean_se
+from hyperjax.metrics_log import curve_points
 from hyperjax.runner import mean_se
 
 # Table 1 of the paper (mean, s.e. over 5 seeds); SPEC section 5.
@@ -185,10 +185,10 @@ def plot_curves(runs: list[Run], envs: list[str], out: Path) -> None:
     for ax, e in zip(axes[0], envs, strict=True):
         for r in sorted((r for r in runs if r.env == e), key=lambda r: list(METHOD_NAMES).index(r.method)
                         if r.method in METHOD_NAMES else 99):
-            mean, se = curve_mean_se(r.returns)
-            (line,) = ax.plot(r.frames, mean, label=METHOD_NAMES.get(r.method, r.method))
+            x, mean, se = curve_points(r.frames, r.returns)
+            (line,) = ax.plot(x, mean, label=METHOD_NAMES.get(r.method, r.method))
             if r.returns.shape[1] > 1:
-                ax.fill_between(r.frames, mean - se, mean + se, alpha=0.2, color=line.get_color())
+                ax.fill_between(x, mean - se, mean + se, alpha=0.2, color=line.get_color())
         ax.set_title(ENV_TITLES[e])
         ax.set_xlabel("frames")
         ax.set_ylabel("trial return")

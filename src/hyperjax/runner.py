@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax.config import Config, from_dict
-from hyperjax.metrics_log import curve_mean_se
+from hyperjax.metrics_log import curve_points
 from hyperjax.train import METRIC_KEYS, make_train
 
 
@@ -73,10 +73,17 @@ def chunk_returns(metrics) -> np.ndarray:
 def final_metric(frames: np.ndarray, returns: np.ndarray, fraction: float = 0.01) -> np.ndarray:
     """The paper's metric per member: mean return over the last `fraction` of training.
 
-    `frames (C,)` at the end of each logged chunk, `returns (C, S)`. Uses at least the last chunk."""
-    rows = frames > frames[-1] * (1 - fraction)
-    rows[-1] = True
-    return np.nanmean(returns[rows], axis=0)
+    `frames (C,)` at the end of each logged chunk, `returns (C, S)` (NaN: no trial finished in that chunk).
+    The window always holds each member's last chunk with a finished trial: when trials are longer than the
+    window (400-step MuJoCo trials, 100-step updates, every env in step: 3 chunks in 4 finish none), the last 1%
+    can be all NaN. NaN only for a member that never finished a trial."""
+    returns = np.asarray(returns, dtype=float)
+    finite = np.isfinite(returns)
+    last = len(frames) - 1 - np.argmax(finite[::-1], axis=0)  # per member: last chunk with a value
+    use = (frames > frames[-1] * (1 - fraction))[:, None] | (np.arange(len(frames))[:, None] == last[None])
+    use &= finite
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(use, returns, 0.0).sum(axis=0) / use.sum(axis=0)
 
 
 def mean_se(x) -> tuple[float, float]:
@@ -140,11 +147,11 @@ def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarr
     fig, ax = plt.subplots(figsize=(6, 4))
     for i, lr in enumerate(members.lrs):
         r = returns[:, i * members.seeds:(i + 1) * members.seeds]
-        mean, se = curve_mean_se(r)
+        x, mean, se = curve_points(frames, r)
         label = f"lr {lr:g}" if len(members.lrs) > 1 else f"mean of {members.seeds} seed(s)"
-        (line,) = ax.plot(frames, mean, label=label)
+        (line,) = ax.plot(x, mean, label=label)
         if members.seeds > 1:
-            ax.fill_between(frames, mean - se, mean + se, alpha=0.25, color=line.get_color())
+            ax.fill_between(x, mean - se, mean + se, alpha=0.25, color=line.get_color())
     ax.set_xlabel("frames (env steps per seed)")
     ax.set_ylabel("trial return")
     ax.set_title(experiment + ("  (band: ± s.e., 68% CI)" if members.seeds > 1 else ""))
@@ -238,6 +245,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     bar = tqdm(total=config.total_frames, initial=start_chunk * frames_per_chunk, unit="frames",
                disable=not progress, dynamic_ncols=True, desc=experiment, unit_scale=True)
     chunk, host_seconds = start_chunk, 0.0  # host_seconds: logging + checkpointing between chunks
+    shown = float("nan")
     last_save, saves = time.perf_counter(), 0
     try:
         with _StopOnSigint() as stop:
@@ -259,8 +267,9 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                 sps = frames_per_chunk * members.size / dt
                 mean = log.write(chunk=chunk - 1, frames=chunk * frames_per_chunk, returns=returns,
                                  metrics=metrics, sps=sps, train_seconds=train_seconds)
+                shown = mean if math.isfinite(mean) else shown  # the latest chunk in which trials finished
                 bar.update(frames_per_chunk)
-                bar.set_postfix(ret=f"{mean:.2f}", sps=f"{sps:,.0f}")
+                bar.set_postfix(ret=f"{shown:.2f}", sps=f"{sps:,.0f}")
                 due = chunk % config.checkpoint_every == 0 and t_host - last_save >= config.checkpoint_min_seconds
                 if due or chunk == config.num_chunks or stop.requested:
                     ckpt.save(chunk, state)
