@@ -56,8 +56,9 @@ def test_curve_joins_only_the_chunks_with_trials():
     frames, returns = lockstep_returns()
     x, mean, se = curve_points(frames, returns)
     assert len(x) == 24 and np.isfinite(mean).all()
-    np.testing.assert_array_equal(x, frames[np.isfinite(returns[:, 0])])
-    np.testing.assert_allclose(mean, np.nanmean(returns, axis=1)[np.isfinite(returns[:, 0])])
+    done = np.isfinite(returns[:, 0])
+    np.testing.assert_array_equal(x, frames[done])
+    np.testing.assert_allclose(mean, returns[done].mean(axis=1))
     assert se.shape == mean.shape
 
 
