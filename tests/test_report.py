@@ -107,6 +107,17 @@ def test_report_writes_table_beside_paper(tmp_path):
     assert (tmp_path / "out" / "table1.png").stat().st_size > 0
 
 
+def test_report_names_diverged_seeds_and_never_bolds_them(tmp_path):
+    nan = float("nan")
+    fake_run(tmp_path / "runs", "grid_bias", [30.0, 31.0, nan])
+    fake_run(tmp_path / "runs", "grid_hfi", [20.0, 21.0, 22.0])
+    fake_run(tmp_path / "runs", "grid_kaiming", [nan, nan, nan])
+    md = report(tmp_path / "runs", tmp_path / "out").read_text()
+    assert "| HN Bias-HyperInit | **30.5 ± 0.5** (1/3 diverged) |" in md  # mean over the 2 seeds that did not
+    assert "| HN HFI | 21.0 ± 0.6 |" in md
+    assert "| HN Kaiming | diverged (3/3 seeds) |" in md
+
+
 def test_scaling_plot_over_base_sizes_and_table_keeps_the_registered_size(tmp_path):
     from hyperjax import experiments
     from hyperjax.report import load_runs, scaling_points, table1

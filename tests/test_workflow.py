@@ -1,4 +1,5 @@
-"""Research workflow: resume is bit-identical, vmapped seeds match separate runs, NaN guard, bad input."""
+"""Research workflow: resume is bit-identical, vmapped seeds match separate runs, NaN guard (a diverged seed is
+recorded, the others go on), bad input."""
 
 import json
 import os
@@ -81,12 +82,43 @@ def test_planted_nan_stops_run_and_previous_checkpoint_restores(tmp_path, monkey
     with pytest.raises(RunError, match=r"non-finite loss or parameters in chunk 3 \(seed_0\).*checkpoint: chunk 3"):
         run("tiny", TINY, 1, tmp_path / "r", progress=False)
     monkeypatch.setattr(Trainer, "run_chunk", original)
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())  # the report can show the failure
+    assert summary["diverged"] == {"seed_0": 3} and "every member has diverged" in summary["stopped"]
+    assert np.isnan(summary["return_mean"])
     ck = Checkpointer(tmp_path / "r" / "checkpoints")
     assert ck.latest_step() == 3
     ck.close()
     state = restore_final(tmp_path / "r")
     assert int(state.update[0]) == 3 * TINY.chunk_updates
     assert all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree.leaves(state.params))
+
+
+def test_a_diverged_seed_is_recorded_and_the_others_train_on(tmp_path, monkeypatch):
+    from hyperjax import parallel
+
+    original = parallel.sharded_chunk
+
+    def poison_seed_1_from_chunk_2(*args, **kwargs):
+        state, chunk_fn = original(*args, **kwargs)
+        calls = []
+
+        def poisoned(s):
+            s, m = chunk_fn(s)
+            calls.append(1)
+            if len(calls) > 2:
+                m = dict(m, value_loss=m["value_loss"].at[1].set(jnp.nan))
+            return s, m
+
+        return state, poisoned
+
+    monkeypatch.setattr(parallel, "sharded_chunk", poison_seed_1_from_chunk_2)
+    summary = run("tiny", TINY, 2, tmp_path / "r", progress=False)
+    assert summary["diverged"] == {"seed_1": 2}
+    assert json.loads((tmp_path / "r" / "diverged.json").read_text()) == {"seed_1": 2}
+    _, returns, _ = read_metrics(tmp_path / "r")
+    assert returns.shape == (6, 2) and np.isnan(returns[2:, 1]).all() and np.isfinite(returns[:, 0]).all()
+    assert np.isnan(summary["return_per_member"]["seed_1"])
+    assert summary["return_mean"] == summary["return_per_member"]["seed_0"] and summary["return_se"] == 0.0
 
 
 def test_learning_rate_sweep_crossed_with_seeds(tmp_path):

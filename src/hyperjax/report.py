@@ -63,7 +63,15 @@ class Run:
 
     @property
     def per_seed(self) -> np.ndarray:
+        """The metric per seed; NaN for a seed that diverged (non-finite loss or parameters)."""
         return np.asarray(list(self.summary["return_per_member"].values()), dtype=float)
+
+    def cell(self, bold: bool) -> str:
+        """`mean ± s.e.` over the seeds that did not diverge, saying how many did."""
+        n, alive = len(self.per_seed), int(np.isfinite(self.per_seed).sum())
+        if not alive:
+            return f"diverged ({n}/{n} seeds)"
+        return _fmt(*mean_se(self.per_seed), bold) + (f" ({n - alive}/{n} diverged)" if alive < n else "")
 
 
 def split_name(experiment: str) -> tuple[str, str] | None:
@@ -93,7 +101,9 @@ def load_runs(root: Path) -> list[Run]:
 
 
 def bold_set(samples: dict[str, np.ndarray], p: float = 0.05) -> set[str]:
-    """The best method by mean, and every method a two-tailed t-test cannot tell apart from it."""
+    """The best method by mean, and every method a two-tailed t-test cannot tell apart from it (over the seeds
+    that did not diverge; a method whose every seed diverged is never bold)."""
+    samples = {k: x[np.isfinite(x)] for k, x in samples.items() if np.isfinite(x).any()}  # diverged seeds: none
     if not samples:
         return set()
     best = max(samples, key=lambda k: np.mean(samples[k]))
@@ -142,7 +152,7 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
         row = [METHOD_NAMES[m]]
         for e in envs:
             r = cells.get((m, e))
-            row.append(_fmt(*mean_se(r.per_seed), m in bolds[e]) if r else "")
+            row.append(r.cell(m in bolds[e]) if r else "")
             paper = PAPER_TABLE1.get(m, {}).get(e)
             row.append(_fmt(*paper) if paper else "")
         lines.append("| " + " | ".join(row) + " |")
@@ -154,7 +164,8 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
         devices = sorted({r.summary.get("device", "?") for r in rs})
         notes.append(f"* {ENV_TITLES[e]}: {', '.join(f'{f:,}' for f in frames)} frames, "
                      f"{'/'.join(map(str, seeds))} seeds, on {', '.join(devices)}.")
-    md = "\n".join(lines) + "\n\nMean ± s.e. over seeds of the mean trial return over the last 1% of training. " \
+    md = "\n".join(lines) + "\n\nMean ± s.e. over seeds of the mean trial return over the last 1% of training " \
+        "(over the seeds that did not diverge: a non-finite loss or parameters ends a seed). " \
         "Bold: best, or not significantly different from the best (two-tailed t-test, p = 0.05).\n\n" + \
         "\n".join(notes) + "\n"
     return md, methods, envs, cells

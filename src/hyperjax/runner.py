@@ -86,8 +86,20 @@ def final_metric(frames: np.ndarray, returns: np.ndarray, fraction: float = 0.01
         return np.where(use, returns, 0.0).sum(axis=0) / use.sum(axis=0)
 
 
+def read_diverged(out: Path, before_chunk: int) -> dict[str, int]:
+    """{member label: chunk in which it went non-finite} of a run, for the chunks before `before_chunk`."""
+    path = Path(out) / "diverged.json"
+    if not before_chunk or not path.exists():
+        return {}
+    return {k: int(c) for k, c in json.loads(path.read_text()).items() if int(c) < before_chunk}
+
+
 def mean_se(x) -> tuple[float, float]:
+    """Mean and s.e. over the finite values (NaN: members that diverged); NaN if there are none."""
     x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if not len(x):
+        return math.nan, math.nan
     se = float(np.std(x, ddof=1) / math.sqrt(len(x))) if len(x) > 1 else 0.0
     return float(np.mean(x)), se
 
@@ -129,7 +141,7 @@ def prepare_out_dir(out: Path, experiment: str) -> None:
             raise RunError(f"{out} holds a run of experiment {previous!r}, not {experiment!r}; choose another --out")
     elif out.exists() and any(out.iterdir()):
         raise RunError(f"{out} is not empty and holds no run; choose another --out")
-    for name in ("metrics.csv", "summary.json", "curve.png", "checkpoints", "tensorboard"):
+    for name in ("metrics.csv", "summary.json", "diverged.json", "curve.png", "checkpoints", "tensorboard"):
         p = out / name
         if p.is_dir():
             shutil.rmtree(p)
@@ -239,13 +251,16 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     finite_fn = jax.jit(lambda s: _all_finite(s.params))
 
     log = MetricsLog(out, members.labels, keep_chunks=start_chunk)
+    diverged = read_diverged(out, before_chunk=start_chunk)  # label -> chunk in which it went non-finite
+    if diverged:
+        (out / "diverged.json").write_text(json.dumps(diverged, indent=2))
     if resume:
         train_seconds = log.last_train_seconds
     frames_per_chunk = config.chunk_updates * config.steps_per_update
     bar = tqdm(total=config.total_frames, initial=start_chunk * frames_per_chunk, unit="frames",
                disable=not progress, dynamic_ncols=True, desc=experiment, unit_scale=True)
     chunk, host_seconds = start_chunk, 0.0  # host_seconds: logging + checkpointing between chunks
-    shown = float("nan")
+    shown, stopped = float("nan"), None
     last_save, saves = time.perf_counter(), 0
     try:
         with _StopOnSigint() as stop:
@@ -255,21 +270,31 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                 metrics, finite = jax.device_get((metrics, finite_fn(state)))
                 dt = time.perf_counter() - t
                 losses_finite = np.all([np.isfinite(np.asarray(metrics[k])) for k in METRIC_KEYS], axis=0)
-                if not np.all(losses_finite & finite):
-                    bad = [members.labels[i] for i in np.where(~(losses_finite & finite))[0]]
-                    kept = ckpt.latest_step()
-                    raise RunError(f"non-finite loss or parameters in chunk {chunk} ({', '.join(bad)}); "
-                                   f"stopped; last good checkpoint: chunk {kept} in {out / 'checkpoints'}")
+                new = [members.labels[i] for i in np.where(~(losses_finite & finite))[0]
+                       if members.labels[i] not in diverged]
+                if new and len(diverged) + len(new) == members.size:  # nothing left to train: stop, summarise
+                    stopped = (f"non-finite loss or parameters in chunk {chunk} ({', '.join(new)}): every member has "
+                               f"diverged; stopped; last good checkpoint: chunk {ckpt.latest_step()} in "
+                               f"{out / 'checkpoints'}")
+                elif new:  # the others go on: vmapped members never mix
+                    bar.write(f"{', '.join(new)} diverged in chunk {chunk} (non-finite loss or parameters): NaN "
+                              f"returns from here on; the other members go on")
+                if new:
+                    diverged.update(dict.fromkeys(new, chunk))
+                    (out / "diverged.json").write_text(json.dumps(diverged, indent=2))
                 train_seconds += dt
                 t_host = time.perf_counter()
                 chunk += 1
                 returns = chunk_returns(metrics)
+                returns[[members.labels.index(label) for label in diverged]] = np.nan
                 sps = frames_per_chunk * members.size / dt
                 mean = log.write(chunk=chunk - 1, frames=chunk * frames_per_chunk, returns=returns,
                                  metrics=metrics, sps=sps, train_seconds=train_seconds)
                 shown = mean if math.isfinite(mean) else shown  # the latest chunk in which trials finished
                 bar.update(frames_per_chunk)
                 bar.set_postfix(ret=f"{shown:.2f}", sps=f"{sps:,.0f}")
+                if stopped:
+                    break
                 due = chunk % config.checkpoint_every == 0 and t_host - last_save >= config.checkpoint_min_seconds
                 if due or chunk == config.num_chunks or stop.requested:
                     ckpt.save(chunk, state)
@@ -285,11 +310,12 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
 
     frames, returns, _ = read_metrics(out)
     per_member = final_metric(frames, returns)
+    per_member[[members.labels.index(label) for label in diverged]] = np.nan
     per_lr = {}
     for i, lr in enumerate(members.lrs):
         m, se = mean_se(per_member[i * seeds:(i + 1) * seeds])
         per_lr[f"{lr:g}"] = {"return_mean": m, "return_se": se}
-    best = max(per_lr, key=lambda k: per_lr[k]["return_mean"])
+    best = max(per_lr, key=lambda k: np.nan_to_num(per_lr[k]["return_mean"], nan=-np.inf))
     summary = {
         "experiment": experiment,
         "frames": int(frames[-1]),
@@ -300,7 +326,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         "best_lr": float(best),
         "per_lr": per_lr,
         "return_per_member": dict(zip(members.labels, (float(x) for x in per_member), strict=True)),
-        "metric": "mean trial return over the last 1% of training; mean and s.e. over seeds",
+        "diverged": diverged,
+        "metric": "mean trial return over the last 1% of training; mean and s.e. over the seeds that did not diverge",
         "env_steps_per_second": int(frames[-1]) * members.size / train_seconds,
         "compile_seconds": compile_seconds,
         "train_seconds": train_seconds,
@@ -313,6 +340,10 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         "devices": len(device_list),
         "cpu_count": os.cpu_count(),
     }
+    if stopped:
+        summary["stopped"] = stopped
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     plot_curve(out, experiment, frames, returns, members)
+    if stopped:
+        raise RunError(stopped)
     return summary
