@@ -7,7 +7,8 @@ reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics
 
 * `table1.md` / `table1.png`: mean ± s.e. over seeds of the paper's metric (last 1% of
   training), ours beside the paper's Table 1; in each column the best method and every method
-  not significantly different from it (two-tailed t-test, p = 0.05, scipy) are bold;
+  not significantly different from it (two-tailed t-test, p = 0.05, scipy) are bold; seeds that
+  diverged (non-finite loss or parameters) are counted in the cell and left out of mean and test;
 * `curves.png`: learning curves, one panel per environment, mean with a 68% band (± s.e.);
 * `scaling.png`: return vs base size and vs total parameters, where runs of several base sizes
   exist.
