@@ -7,7 +7,8 @@ to `metrics.csv` (and TensorBoard), and saves a checkpoint of the whole state ev
 `checkpoint_every` chunks (but not within `checkpoint_min_seconds` of the previous one, so that
 saving stays a small share of training however short the chunks) and at the end. Ctrl-C
 finishes the chunk in flight, saves, and exits; `--resume` continues from the latest checkpoint
-with identical results.
+with identical results. A member whose loss or parameters go non-finite is recorded as diverged
+and the others go on; when none is left the run stops, keeping the last good checkpoint.
 """
 
 from __future__ import annotations
