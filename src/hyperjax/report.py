@@ -69,10 +69,11 @@ class Run:
 
     def cell(self, bold: bool) -> str:
         """`mean ± s.e.` over the seeds that did not diverge, saying how many did."""
-        n, alive = len(self.per_seed), int(np.isfinite(self.per_seed).sum())
+        per_seed = self.per_seed
+        n, alive = len(per_seed), int(np.isfinite(per_seed).sum())
         if not alive:
             return f"diverged ({n}/{n} seeds)"
-        return _fmt(*mean_se(self.per_seed), bold) + (f" ({n - alive}/{n} diverged)" if alive < n else "")
+        return _fmt(*mean_se(per_seed), bold) + (f" ({n - alive}/{n} diverged)" if alive < n else "")
 
 
 def split_name(experiment: str) -> tuple[str, str] | None:

@@ -95,6 +95,10 @@ def read_diverged(out: Path, before_chunk: int) -> dict[str, int]:
     return {k: int(c) for k, c in json.loads(path.read_text()).items() if int(c) < before_chunk}
 
 
+def write_diverged(out: Path, diverged: dict[str, int]) -> None:
+    (Path(out) / "diverged.json").write_text(json.dumps(diverged, indent=2))
+
+
 def mean_se(x) -> tuple[float, float]:
     """Mean and s.e. over the finite values (NaN: members that diverged); NaN if there are none."""
     x = np.asarray(x, dtype=float)
@@ -253,8 +257,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
 
     log = MetricsLog(out, members.labels, keep_chunks=start_chunk)
     diverged = read_diverged(out, before_chunk=start_chunk)  # label -> chunk in which it went non-finite
-    if diverged:
-        (out / "diverged.json").write_text(json.dumps(diverged, indent=2))
+    if diverged:  # a resume drops what the chunks it replays will record again
+        write_diverged(out, diverged)
     if resume:
         train_seconds = log.last_train_seconds
     frames_per_chunk = config.chunk_updates * config.steps_per_update
@@ -282,7 +286,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                               f"returns from here on; the other members go on")
                 if new:
                     diverged.update(dict.fromkeys(new, chunk))
-                    (out / "diverged.json").write_text(json.dumps(diverged, indent=2))
+                    write_diverged(out, diverged)
                 train_seconds += dt
                 t_host = time.perf_counter()
                 chunk += 1
