@@ -6,7 +6,8 @@
 #
 # Runs train in /tmp (their checkpoints hold the VAE's trial buffer: GBs) with only the final checkpoint
 # saved; what is kept per run is copied to $DEST/<experiment>: summary.json, metrics.csv, config.json,
-# curve.png (what `hyperjax report` reads). Extra config overrides: SET="num_envs=1024 ...".
+# curve.png (what `hyperjax report` reads), and run.log (what the run printed). Extra config overrides:
+# SET="num_envs=1024 ...".
 set -u
 : "${FRAMES:?set FRAMES, e.g. FRAMES=2e7}" "${DEST:?set DEST, e.g. DEST=\$OUT/runs}"
 SEEDS=${SEEDS:-5}
@@ -16,9 +17,9 @@ mkdir -p "$DEST"
 for exp in "$@"; do
   run=/tmp/hyperjax_runs/$exp
   rm -rf "$run"
-  python3 -m hyperjax.cli run "$exp" --seeds "$SEEDS" --frames "$FRAMES" --out "$run" --quiet \
-    --set checkpoint_every=1000000 ${SET:-} 2>&1 | grep -v Warning | tail -3
   mkdir -p "$DEST/$exp"
+  python3 -m hyperjax.cli run "$exp" --seeds "$SEEDS" --frames "$FRAMES" --out "$run" --quiet \
+    --set checkpoint_every=1000000 ${SET:-} 2>&1 | grep -v Warning | tee "$DEST/$exp/run.log" | tail -3
   cp "$run"/{summary.json,metrics.csv,config.json,curve.png} "$DEST/$exp/" || echo "$exp: run did not finish, nothing kept"
   rm -rf "$run/checkpoints"
 done
