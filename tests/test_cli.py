@@ -55,3 +55,12 @@ def test_list_prints_names_with_descriptions(capsys):
 def test_console_script_is_installed():
     r = subprocess.run([sys.executable, "-m", "hyperjax.cli", "list"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "grid_rl2" in r.stdout
+
+
+def test_run_shorter_than_a_trial_says_no_return(tmp_path, capsys):
+    """A run that ends before any trial finishes has no return to report; the CLI says so instead of 'nan'."""
+    args = ["run", "grid_rl2", "--frames", "20", "--quiet",
+            "--set", "num_envs=2", "num_steps=10", "updates_per_chunk=1"]
+    assert main([*args, "--out", str(tmp_path / "run")]) == 0
+    out = capsys.readouterr().out
+    assert "no return: no member finished a trial" in out and "nan" not in out

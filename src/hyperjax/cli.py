@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -103,8 +104,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hyperjax: {e}", file=sys.stderr)
         return 130
     lr_note = f" (best lr {summary['best_lr']:g})" if len(summary["lrs"]) > 1 else ""
-    print(f"{args.experiment}: return {summary['return_mean']:.2f} ± {summary['return_se']:.2f}{lr_note} "
-          f"over {summary['seeds']} seed(s) after {summary['frames']:,} frames; "
+    result = (f"return {summary['return_mean']:.2f} ± {summary['return_se']:.2f}{lr_note}"
+              if math.isfinite(summary["return_mean"]) else "no return: no member finished a trial")
+    print(f"{args.experiment}: {result} over {summary['seeds']} seed(s) after {summary['frames']:,} frames; "
           f"{summary['env_steps_per_second']:,.0f} env-steps/s, compile {summary['compile_seconds']:.1f} s, "
           f"wall {summary['wall_seconds']:.0f} s -> {out}/")
     return 0
