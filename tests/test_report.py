@@ -81,7 +81,7 @@ def test_split_name():
     assert split_name("other") is None
 
 
-def fake_run(root, experiment, per_seed, config=None, folder=None):
+def fake_run(root, experiment, per_seed, config=None, folder=None, frames_done=2000, stopped=None):
     d = root / (folder or experiment)
     d.mkdir(parents=True)
     frames = [1000, 2000]
@@ -92,8 +92,9 @@ def fake_run(root, experiment, per_seed, config=None, folder=None):
     (d / "metrics.csv").write_text("\n".join(lines) + "\n")
     (d / "config.json").write_text(json.dumps({"experiment": experiment, **(config or {})}))
     (d / "summary.json").write_text(json.dumps({
-        "experiment": experiment, "frames": 2000, "lrs": [1e-3], "device": "cpu:cpu",
-        "return_per_member": {f"seed_{i}": x for i, x in enumerate(per_seed)}}))
+        "experiment": experiment, "frames": frames_done, "lrs": [1e-3], "device": "cpu:cpu",
+        "return_per_member": {f"seed_{i}": x for i, x in enumerate(per_seed)},
+        **({"stopped": stopped} if stopped else {})}))
 
 
 def test_report_writes_table_beside_paper(tmp_path):
@@ -111,11 +112,14 @@ def test_report_names_diverged_seeds_and_never_bolds_them(tmp_path):
     nan = float("nan")
     fake_run(tmp_path / "runs", "grid_bias", [30.0, 31.0, nan])
     fake_run(tmp_path / "runs", "grid_hfi", [20.0, 21.0, 22.0])
-    fake_run(tmp_path / "runs", "grid_kaiming", [nan, nan, nan])
+    fake_run(tmp_path / "runs", "grid_kaiming", [nan, nan, nan], frames_done=1000, stopped="every member diverged")
     md = report(tmp_path / "runs", tmp_path / "out").read_text()
     assert "| HN Bias-HyperInit | **30.5 ± 0.5** (1/3 diverged) |" in md  # mean over the 2 seeds that did not
     assert "| HN HFI | 21.0 ± 0.6 |" in md
     assert "| HN Kaiming | diverged (3/3 seeds) |" in md
+    # the budget is that of the runs that went on; the stopped run is named with the frames it reached
+    assert "* Grid-World: 2,000 frames, 3 seeds, on cpu:cpu; HN Kaiming stopped after 1,000 frames " \
+        "(every seed diverged)." in md
 
 
 def test_scaling_plot_over_base_sizes_and_table_keeps_the_registered_size(tmp_path):

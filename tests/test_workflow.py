@@ -1,6 +1,7 @@
 """Research workflow: resume is bit-identical, vmapped seeds match separate runs, NaN guard (a diverged seed is
 recorded, the others go on), bad input."""
 
+import csv
 import json
 import os
 import shutil
@@ -69,6 +70,18 @@ def test_vmapped_seeds_match_separate_runs():
                                    rtol=1e-3, atol=1e-5)
 
 
+def test_nan_in_the_first_chunk_says_no_checkpoint_was_written(tmp_path, monkeypatch):
+    original = Trainer.run_chunk
+
+    def poisoned(self, state):
+        state, metrics = original(self, state)
+        return state, dict(metrics, value_loss=jnp.float32(jnp.nan))
+
+    monkeypatch.setattr(Trainer, "run_chunk", poisoned)
+    with pytest.raises(RunError, match=r"chunk 0 \(seed_0\).*stopped; no checkpoint was written before it$"):
+        run("tiny", TINY, 1, tmp_path / "r", progress=False)
+
+
 def test_planted_nan_stops_run_and_previous_checkpoint_restores(tmp_path, monkeypatch):
     original = Trainer.run_chunk
 
@@ -119,6 +132,8 @@ def test_a_diverged_seed_is_recorded_and_the_others_train_on(tmp_path, monkeypat
     assert returns.shape == (6, 2) and np.isnan(returns[2:, 1]).all() and np.isfinite(returns[:, 0]).all()
     assert np.isnan(summary["return_per_member"]["seed_1"])
     assert summary["return_mean"] == summary["return_per_member"]["seed_0"] and summary["return_se"] == 0.0
+    with open(tmp_path / "r" / "metrics.csv") as f:  # the logged losses are those of the seed that trains on
+        assert all(np.isfinite(float(row["value_loss"])) for row in csv.DictReader(f))
 
 
 def test_learning_rate_sweep_crossed_with_seeds(tmp_path):

@@ -64,7 +64,9 @@ class MetricsLog:
               train_seconds: float) -> float:
         """Log one chunk; returns its mean return over members (NaN if no member finished a trial)."""
         mean, se = (float(x[0]) for x in curve_mean_se(returns[None]))
-        losses = {k: float(np.mean(metrics[k])) for k in METRIC_KEYS}
+        # over the members whose losses are finite: a diverged member must not turn every later row into NaN
+        losses = {k: float(curve_mean_se(np.asarray(metrics[k], dtype=float).reshape(1, -1))[0][0])
+                  for k in METRIC_KEYS}
         self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
                             *(f"{losses[k]:.6g}" for k in METRIC_KEYS), int(np.sum(metrics["trials"])),
                             f"{sps:.1f}", f"{train_seconds:.3f}"])
@@ -76,7 +78,8 @@ class MetricsLog:
                 if math.isfinite(float(r)):
                     self._tb.add_scalar(f"return/{label}", float(r), frames)
             for k, v in losses.items():
-                self._tb.add_scalar(f"loss/{k}", v, frames)
+                if math.isfinite(v):
+                    self._tb.add_scalar(f"loss/{k}", v, frames)
             self._tb.add_scalar("perf/env_steps_per_second", sps, frames)
         return mean
 

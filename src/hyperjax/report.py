@@ -161,11 +161,15 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
     notes = []
     for e in envs:
         rs = [cells[(m, e)] for m in methods if (m, e) in cells]
-        frames = sorted({int(r.summary["frames"]) for r in rs})
+        stopped = [r for r in rs if "stopped" in r.summary]  # every seed diverged: the run ended early
+        frames = sorted({int(r.summary["frames"]) for r in rs if r not in stopped} or
+                        {int(r.summary["frames"]) for r in rs})
         seeds = sorted({len(r.per_seed) for r in rs})
         devices = sorted({r.summary.get("device", "?") for r in rs})
+        ended = "".join(f"; {METHOD_NAMES[r.method]} stopped after {int(r.summary['frames']):,} frames "
+                        "(every seed diverged)" for r in stopped)
         notes.append(f"* {ENV_TITLES[e]}: {', '.join(f'{f:,}' for f in frames)} frames, "
-                     f"{'/'.join(map(str, seeds))} seeds, on {', '.join(devices)}.")
+                     f"{'/'.join(map(str, seeds))} seeds, on {', '.join(devices)}{ended}.")
     md = "\n".join(lines) + "\n\nMean ± s.e. over seeds of the mean trial return over the last 1% of training " \
         "(over the seeds that did not diverge: a non-finite loss or parameters ends a seed). " \
         "Bold: best, or not significantly different from the best (two-tailed t-test, p = 0.05).\n\n" + \

@@ -278,9 +278,11 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                 new = [members.labels[i] for i in np.where(~(losses_finite & finite))[0]
                        if members.labels[i] not in diverged]
                 if new and len(diverged) + len(new) == members.size:  # nothing left to train: stop, summarise
+                    last = ckpt.latest_step()
+                    kept = (f"last good checkpoint: chunk {last} in {out / 'checkpoints'}" if last is not None
+                            else "no checkpoint was written before it")
                     stopped = (f"non-finite loss or parameters in chunk {chunk} ({', '.join(new)}): every member has "
-                               f"diverged; stopped; last good checkpoint: chunk {ckpt.latest_step()} in "
-                               f"{out / 'checkpoints'}")
+                               f"diverged; stopped; {kept}")
                 elif new:  # the others go on: vmapped members never mix
                     bar.write(f"{', '.join(new)} diverged in chunk {chunk} (non-finite loss or parameters): NaN "
                               f"returns from here on; the other members go on")
