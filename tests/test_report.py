@@ -5,7 +5,7 @@ import json
 import numpy as np
 
 from hyperjax.metrics_log import curve_mean_se, curve_points
-from hyperjax.report import bold_set, report, split_name
+from hyperjax.report import bold_set, curves_figure, load_runs, report, split_name
 
 
 def test_bold_keeps_best_and_ties_drops_clear_losers():
@@ -157,3 +157,17 @@ def test_chunks_without_finished_trials_log_no_nan_returns(tmp_path, caplog):
     assert not [r for r in caplog.records if "NaN" in r.getMessage()]  # tensorboardX warns on every NaN scalar
     rows = (tmp_path / "metrics.csv").read_text().splitlines()
     assert rows[1].split(",")[2] == "nan" and rows[2].split(",")[2] == "2"  # the CSV keeps the gap as nan
+
+
+def test_curves_keep_one_colour_per_method_across_panels(tmp_path):
+    nan = float("nan")
+    fake_run(tmp_path, "grid_kaiming", [nan, nan])  # every seed diverged: no line, no legend entry
+    fake_run(tmp_path, "grid_hfi", [30.0, 31.0])
+    fake_run(tmp_path, "grid_bias", [32.0, 33.0])
+    fake_run(tmp_path, "cheetah_dir_bias", [500.0, 600.0])  # no hfi here: bias must not take hfi's colour
+    fig = curves_figure(load_runs(tmp_path), ["grid", "cheetah_dir"])
+    colours = [{line.get_label(): line.get_color() for line in ax.get_lines()} for ax in fig.axes]
+    assert set(colours[0]) == {"HN HFI", "HN Bias-HyperInit"} and set(colours[1]) == {"HN Bias-HyperInit"}
+    assert colours[1]["HN Bias-HyperInit"] == colours[0]["HN Bias-HyperInit"] != colours[0]["HN HFI"]
+    legend = [t.get_text() for t in fig.axes[-1].get_legend().get_texts()]
+    assert legend == ["HN HFI", "HN Bias-HyperInit"]

@@ -195,23 +195,39 @@ def plot_table(md_rows: list[list[str]], out: Path) -> None:
     plt.close(fig)
 
 
-def plot_curves(runs: list[Run], envs: list[str], out: Path) -> None:
+def curves_figure(runs: list[Run], envs: list[str]):
+    """Learning curves, a panel per env; a method keeps one colour in every panel and one legend entry."""
     import matplotlib.pyplot as plt
 
+    order = {m: i for i, m in enumerate(METHOD_NAMES)}
+    methods = sorted({r.method for r in runs}, key=lambda m: order.get(m, len(order)))
+    cmap = plt.get_cmap("tab10" if len(methods) <= 10 else "tab20")
+    colour = {m: cmap(i) for i, m in enumerate(methods)}
     fig, axes = plt.subplots(1, len(envs), figsize=(4.5 * len(envs), 3.6), squeeze=False)
+    handles = {}
     for ax, e in zip(axes[0], envs, strict=True):
-        for r in sorted((r for r in runs if r.env == e), key=lambda r: list(METHOD_NAMES).index(r.method)
-                        if r.method in METHOD_NAMES else 99):
+        for r in sorted((r for r in runs if r.env == e), key=lambda r: methods.index(r.method)):
             x, mean, se = curve_points(r.frames, r.returns)
-            (line,) = ax.plot(x, mean, label=METHOD_NAMES.get(r.method, r.method))
+            if not len(x):  # no trial finished (e.g. every seed diverged at once): nothing to draw
+                continue
+            label = METHOD_NAMES.get(r.method, r.method)
+            (handles[label],) = ax.plot(x, mean, color=colour[r.method], label=label)
             if r.returns.shape[1] > 1:
-                ax.fill_between(x, mean - se, mean + se, alpha=0.2, color=line.get_color())
+                ax.fill_between(x, mean - se, mean + se, alpha=0.2, color=colour[r.method])
         ax.set_title(ENV_TITLES[e])
         ax.set_xlabel("frames")
         ax.set_ylabel("trial return")
         ax.grid(alpha=0.3)
-    axes[0][-1].legend(fontsize=7, loc="lower right")
+    if handles:
+        axes[0][-1].legend(handles.values(), handles.keys(), fontsize=7, loc="lower right")
     fig.tight_layout()
+    return fig
+
+
+def plot_curves(runs: list[Run], envs: list[str], out: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig = curves_figure(runs, envs)
     fig.savefig(out, dpi=130)
     plt.close(fig)
 
