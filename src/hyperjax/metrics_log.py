@@ -11,6 +11,16 @@ import numpy as np
 from hyperjax.train import METRIC_KEYS
 
 
+def mean_se(x) -> tuple[float, float]:
+    """Mean and s.e. over the finite values (NaN: members that diverged); NaN if there are none."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if not len(x):
+        return math.nan, math.nan
+    se = float(np.std(x, ddof=1) / math.sqrt(len(x))) if len(x) > 1 else 0.0
+    return float(np.mean(x)), se
+
+
 def curve_mean_se(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-chunk mean and s.e. over members of `returns (C, S)`, ignoring NaN (chunks in which a member finished
     no trial: the first chunks of long MuJoCo trials); NaN where no member has a value, s.e. 0 with one."""
@@ -65,8 +75,7 @@ class MetricsLog:
         """Log one chunk; returns its mean return over members (NaN if no member finished a trial)."""
         mean, se = (float(x[0]) for x in curve_mean_se(returns[None]))
         # over the members whose losses are finite: a diverged member must not turn every later row into NaN
-        losses = {k: float(curve_mean_se(np.asarray(metrics[k], dtype=float).reshape(1, -1))[0][0])
-                  for k in METRIC_KEYS}
+        losses = {k: mean_se(metrics[k])[0] for k in METRIC_KEYS}
         self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
                             *(f"{losses[k]:.6g}" for k in METRIC_KEYS), int(np.sum(metrics["trials"])),
                             f"{sps:.1f}", f"{train_seconds:.3f}"])

@@ -23,8 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy import stats
 
-from hyperjax.metrics_log import curve_points
-from hyperjax.runner import mean_se
+from hyperjax.metrics_log import curve_points, mean_se
 
 # Table 1 of the paper (mean, s.e. over 5 seeds); SPEC section 5.
 PAPER_TABLE1 = {

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax.config import Config, from_dict
-from hyperjax.metrics_log import curve_points
+from hyperjax.metrics_log import curve_points, mean_se
 from hyperjax.train import METRIC_KEYS, make_train
 
 
@@ -97,16 +97,6 @@ def read_diverged(out: Path, before_chunk: int) -> dict[str, int]:
 
 def write_diverged(out: Path, diverged: dict[str, int]) -> None:
     (Path(out) / "diverged.json").write_text(json.dumps(diverged, indent=2))
-
-
-def mean_se(x) -> tuple[float, float]:
-    """Mean and s.e. over the finite values (NaN: members that diverged); NaN if there are none."""
-    x = np.asarray(x, dtype=float)
-    x = x[np.isfinite(x)]
-    if not len(x):
-        return math.nan, math.nan
-    se = float(np.std(x, ddof=1) / math.sqrt(len(x))) if len(x) > 1 else 0.0
-    return float(np.mean(x)), se
 
 
 def device_name() -> str:
