@@ -28,7 +28,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-import optax
 
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_envs import BRAX_NAME, bench  # noqa: E402
@@ -103,15 +102,15 @@ def main() -> None:
     parser.add_argument("--chunks", type=int, default=3)
     parser.add_argument("--updates-per-chunk", type=int, default=2)
     parser.add_argument("--set", nargs="*", default=[], help="config overrides for the training runs")
-    parser.add_argument("--flat-optimizer", action="store_true",
-                        help="variant: PPO's optimiser on one flat parameter vector (optax.flatten)")
+    parser.add_argument("--tree-optimizer", action="store_true",
+                        help="variant: PPO's clip + Adam per parameter leaf (before session 10) instead of over "
+                             "one flat vector")
     parser.add_argument("--no-brax", action="store_true")
     parser.add_argument("--no-raw", action="store_true")
     args = parser.parse_args()
 
-    if args.flat_optimizer:  # fewer, larger kernels per minibatch step: one clip/Adam over a single vector
-        make_optimizer = hyperjax_train.make_optimizer
-        hyperjax_train.make_optimizer = lambda config, lr: optax.flatten(make_optimizer(config, lr))
+    if args.tree_optimizer:  # the optimiser without `optax.flatten`: a few kernels per parameter leaf
+        hyperjax_train.make_optimizer = hyperjax_train.clip_adam
     dev = jax.devices()[0]
     print(f"jax {jax.__version__} on {dev.platform}: {dev.device_kind}", flush=True)
     for task in args.tasks:

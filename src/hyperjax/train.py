@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 import optax
 from hyperjax_envs import Trial, TrialState, make
+from jax.flatten_util import ravel_pytree
 
 from hyperjax.agent import Agent, StepInput, init_params, latent_size, unroll
 from hyperjax.config import Config
@@ -79,11 +80,19 @@ METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm",
 VAE_METRIC_KEYS = ("vae_loss", "vae_reconstruction", "vae_kl")
 
 
-def make_optimizer(config: Config, lr) -> optax.GradientTransformation:
+def clip_adam(config: Config, lr) -> optax.GradientTransformation:
+    """PPO's optimiser: global-norm clip, then Adam (learning rate in the state, so `init(key, lr)` sweeps it)."""
     return optax.chain(
         optax.clip_by_global_norm(config.max_grad_norm),
         optax.inject_hyperparams(optax.adam)(learning_rate=lr, eps=config.adam_eps),
     )
+
+
+def make_optimizer(config: Config, lr) -> optax.GradientTransformation:
+    """`clip_adam` over all policy parameters as one flat vector (`optax.flatten`): a PPO minibatch step
+    on the GPU is bound by its number of kernels, and this runs the clip and Adam as a few kernels over
+    one vector instead of a few per parameter leaf (the same arithmetic)."""
+    return optax.flatten(clip_adam(config, lr))
 
 
 @dataclass(frozen=True)
@@ -248,9 +257,10 @@ class Trainer:
             take = lambda v: jnp.take(v, idx, axis=1)  # split envs, keep time order
             batch = (jax.tree.map(take, traj), normalise_advantages(take(advantages)), take(returns))
             (_, parts), grads = self._minibatch_grad(params, state, batch)
-            updates, opt_state = optimizer.update(grads, opt_state, params)
+            updates, opt_state = optimizer.update(grads, opt_state)  # Adam needs no params
             params = optax.apply_updates(params, updates)
-            parts = dict(parts, grad_norm=optax.tree.norm(grads))
+            # the norm of the flat vector the optimiser sees: one reduction, not one per leaf
+            parts = dict(parts, grad_norm=optax.tree.norm(ravel_pytree(grads)[0]))
             return (params, opt_state), parts
 
         def epoch(carry, key):
