@@ -17,7 +17,7 @@ import pytest
 
 from hyperjax.checkpoint import Checkpointer, LayoutError
 from hyperjax.config import Config
-from hyperjax.runner import RunError, read_metrics, run
+from hyperjax.runner import RunError, code_version, read_metrics, run
 from hyperjax.train import Trainer, make_train
 
 TINY = Config(env="grid_world", frames=6 * 2 * 8 * 60, num_envs=8, num_steps=60, gru_size=8, base_size="XS",
@@ -143,6 +143,24 @@ def test_learning_rate_sweep_crossed_with_seeds(tmp_path):
                                                   "lr0.0001_seed_1"]
     _, returns, labels = read_metrics(tmp_path / "s")
     assert returns.shape == (2, 4) and labels[0] == "lr0.001_seed_0"
+    assert summary["code"] == code_version()
+
+
+def test_code_version_names_this_checkouts_commit():
+    from pathlib import Path
+
+    import hyperjax
+    root = Path(__file__).resolve().parents[1]
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True)
+    code = code_version()
+    assert code["version"] == hyperjax.__version__
+    if head.returncode != 0:  # not a git checkout (e.g. an unpacked sdist): nothing to name
+        assert code["git_commit"] is None and code["git_dirty"] is None
+        return
+    assert code["git_commit"] == head.stdout.strip()
+    changed = subprocess.run(["git", "diff", "HEAD", "--name-only", "--", "src", "envs", "experiments"], cwd=root,
+                             capture_output=True, text=True, check=True).stdout.strip()
+    assert code["git_dirty"] == bool(changed)
 
 
 def test_resume_errors_are_one_line(tmp_path):

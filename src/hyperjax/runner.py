@@ -19,6 +19,7 @@ import math
 import os
 import shutil
 import signal
+import subprocess
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +28,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from hyperjax import __version__
 from hyperjax.config import Config, from_dict
 from hyperjax.metrics_log import curve_points, mean_se
 from hyperjax.train import METRIC_KEYS, make_train
@@ -34,6 +36,25 @@ from hyperjax.train import METRIC_KEYS, make_train
 
 class RunError(RuntimeError):
     """A run that cannot start or continue; the message is one line for the user."""
+
+
+def code_version() -> dict:
+    """Which code produced a run: hyperjax's version and, when it runs from a git checkout of the project, the
+    commit and whether the code folders (src, envs, experiments) differed from it."""
+    root = Path(__file__).resolve().parents[2]  # src/hyperjax/runner.py -> the checkout
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=10,
+                              check=True).stdout.strip()
+
+    try:
+        if Path(git("rev-parse", "--show-toplevel")).resolve() != root:
+            raise OSError("not this project's checkout")  # e.g. an installed copy inside another repository
+        commit = git("rev-parse", "HEAD")
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no", "--", "src", "envs", "experiments"))
+    except (OSError, subprocess.SubprocessError):
+        commit = dirty = None
+    return {"version": __version__, "git_commit": commit, "git_dirty": dirty}
 
 
 class RunInterrupted(RuntimeError):
@@ -332,6 +353,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         "checkpoints_saved": saves,
         "wall_seconds": time.perf_counter() - wall_start,
         "resumed_from_chunk": start_chunk if resume else None,
+        "code": code_version(),
         "jax_version": jax.__version__,
         "device": device_name(),
         "devices": len(device_list),
