@@ -8,8 +8,9 @@
 # saved; what is kept per run is copied to $DEST/<experiment>: summary.json, metrics.csv, config.json,
 # curve.png (what `hyperjax report` reads), and run.log (what the run printed). Extra config overrides:
 # SET="num_envs=1024 ...". RUN_TIMEOUT=520 interrupts a run (SIGINT, as Ctrl-C) after that many seconds, so a
-# run cut by the call's time limit still leaves its metrics and last checkpoint to copy. PACK=1 writes each run's files as one $DEST/<experiment>.tgz instead (the project's
-# device machine returns at most 8 files per call; unpack with `tar -xzf <experiment>.tgz -C results/...`).
+# run cut by the call's time limit still leaves its metrics.csv, config.json and run.log to copy (no summary).
+# PACK=1 writes each run's files as one $DEST/<experiment>.tgz instead (the project's device machine returns at
+# most 8 files per call; unpack with `tar -xzf <experiment>.tgz -C results/...`).
 set -u
 : "${FRAMES:?set FRAMES, e.g. FRAMES=2e7}" "${DEST:?set DEST, e.g. DEST=\$OUT/runs}"
 SEEDS=${SEEDS:-5}
@@ -22,7 +23,7 @@ for exp in "$@"; do
   mkdir -p "$DEST/$exp"
   timeout -s INT "${RUN_TIMEOUT:-0}" python3 -m hyperjax.cli run "$exp" --seeds "$SEEDS" --frames "$FRAMES" --out "$run" --quiet \
     --set checkpoint_every=1000000 ${SET:-} 2>&1 | grep -v Warning | tee "$DEST/$exp/run.log" | tail -3
-  cp "$run"/{summary.json,metrics.csv,config.json,curve.png} "$DEST/$exp/" || echo "$exp: run did not finish, nothing kept"
+  cp "$run"/{summary.json,metrics.csv,config.json,curve.png} "$DEST/$exp/" || echo "$exp: run did not finish; kept what it wrote"
   rm -rf "$run/checkpoints"
   if [ "${PACK:-0}" = 1 ]; then tar -czf "$DEST/$exp.tgz" -C "$DEST" "$exp" && rm -rf "${DEST:?}/$exp"; fi
 done

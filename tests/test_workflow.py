@@ -9,12 +9,14 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import hyperjax
 from hyperjax.checkpoint import Checkpointer, LayoutError
 from hyperjax.config import Config
 from hyperjax.runner import RunError, code_version, read_metrics, run
@@ -147,9 +149,6 @@ def test_learning_rate_sweep_crossed_with_seeds(tmp_path):
 
 
 def test_code_version_names_this_checkouts_commit():
-    from pathlib import Path
-
-    import hyperjax
     root = Path(__file__).resolve().parents[1]
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True)
     code = code_version()

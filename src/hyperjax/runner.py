@@ -242,6 +242,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     members = Members(seeds, tuple(float(x) for x in lrs))
 
     wall_start = time.perf_counter()
+    code = code_version()  # the code this process imported, before anything can change the checkout
     trainer = make_train(config)
     state = jax.jit(jax.vmap(trainer.init))(*members.keys_and_lrs(config.seed))
     ckpt = Checkpointer(out / "checkpoints")
@@ -353,7 +354,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         "checkpoints_saved": saves,
         "wall_seconds": time.perf_counter() - wall_start,
         "resumed_from_chunk": start_chunk if resume else None,
-        "code": code_version(),
+        "code": code,
         "jax_version": jax.__version__,
         "device": device_name(),
         "devices": len(device_list),
