@@ -118,7 +118,8 @@ def main() -> None:
             raw = None if args.no_raw else raw_env(task, batch)
             r = train(task, batch, args.chunks, args.updates_per_chunk, args.set)
             ratio = f"{100 * r['sps'] / raw:5.1f}% of raw" if raw else ""
-            print(f"{task:12s} {batch:6d} envs  raw {raw or 0:>11,.0f}  train {r['sps']:>11,.0f} env-steps/s "
+            raw_s = f"{raw:>11,.0f}" if raw else f"{'(not run)':>11s}"
+            print(f"{task:12s} {batch:6d} envs  raw {raw_s}  train {r['sps']:>11,.0f} env-steps/s "
                   f"{ratio}  compile {r['compile_s']:5.1f} s  peak mem {r['peak_1']:.2f} -> {r['peak_n']:.2f} GiB "
                   f"(1 -> {1 + args.chunks} chunks)  return {r['return']:.1f}", flush=True)
         if not args.no_brax and BRAX_NAME[ENV_ID[task]] in BRAX_PPO:

@@ -91,7 +91,8 @@ def clip_adam(config: Config, lr) -> optax.GradientTransformation:
 def make_optimizer(config: Config, lr) -> optax.GradientTransformation:
     """`clip_adam` over all policy parameters as one flat vector (`optax.flatten`): a PPO minibatch step
     on the GPU is bound by its number of kernels, and this runs the clip and Adam as a few kernels over
-    one vector instead of a few per parameter leaf (the same arithmetic)."""
+    one vector instead of a few per parameter leaf (the same arithmetic; 6% more training env-steps/s for
+    `ant_dir_bias` at 16384 envs on an H200, BENCHMARKS.md)."""
     return optax.flatten(clip_adam(config, lr))
 
 
