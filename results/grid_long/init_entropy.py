@@ -11,6 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax import experiments
+from hyperjax.ppo import distributions as dist
 from hyperjax.train import make_train
 
 name = sys.argv[1]
@@ -21,8 +22,10 @@ def entropy_at_init(key):
     state = trainer.init(key)
     _, traj, *_ = trainer._rollout(state)
     logits, _ = trainer._policy_out(state.params, state, traj)
-    logp = jax.nn.log_softmax(logits, -1)
-    return -(jnp.exp(logp) * logp).sum(-1).mean(), jnp.exp(logp).max(-1).mean(), jnp.abs(logits).mean()
+    # the mean |logit| is not printed: the variant without it returned exactly ln 5 in some processes
+    # (init_entropy.md, "A note on the method"); with it, 5 of 5 processes agreed
+    return (dist.entropy(logits, None, True).mean(), jax.nn.softmax(logits).max(-1).mean(),
+            jnp.abs(logits).mean())
 
 
 H, P, _ = jax.jit(jax.vmap(entropy_at_init))(jax.random.split(jax.random.key(0), 5))
