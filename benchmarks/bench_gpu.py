@@ -2,6 +2,10 @@
 
     source benchmarks/device_setup.sh && python benchmarks/bench_gpu.py          # on the GPU machine
     python benchmarks/bench_gpu.py --tasks ant_dir --batch 4096 --no-brax        # a subset
+    python benchmarks/bench_gpu.py --tasks cheetah_dir --no-train                # Brax PPO alone
+
+A device call is at most 10 minutes: Brax PPO alone took 133 s wall for ant (H200, session 5) and 222 s
+for halfcheetah (H100, session 13), so split tasks, or ours and Brax, over calls on one warm machine.
 
 For every task and batch size it prints
 
@@ -107,6 +111,7 @@ def main() -> None:
                              "one flat vector")
     parser.add_argument("--no-brax", action="store_true")
     parser.add_argument("--no-raw", action="store_true")
+    parser.add_argument("--no-train", action="store_true", help="neither raw nor training: Brax PPO only")
     args = parser.parse_args()
 
     if args.tree_optimizer:  # the optimiser without `optax.flatten`: a few kernels per parameter leaf
@@ -114,7 +119,7 @@ def main() -> None:
     dev = jax.devices()[0]
     print(f"jax {jax.__version__} on {dev.platform}: {dev.device_kind}", flush=True)
     for task in args.tasks:
-        for batch in args.batch:
+        for batch in [] if args.no_train else args.batch:
             raw = None if args.no_raw else raw_env(task, batch)
             r = train(task, batch, args.chunks, args.updates_per_chunk, args.set)
             ratio = f"{100 * r['sps'] / raw:5.1f}% of raw" if raw else ""
