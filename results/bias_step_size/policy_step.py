@@ -1,10 +1,10 @@
 """How far a hypernetwork's policy moves from its initialisation, for runs that differ in the init scheme.
 
-    python results/bias_step_size/policy_step.py RUN_DIR [RUN_DIR ...]
+    python results/bias_step_size/policy_step.py RUN_DIR [RUN_DIR ...] [--member I]
 
 For each run (a `hyperjax run` directory of a hypernetwork experiment with checkpoints) it rebuilds the
 run's initial state (the same keys as the runner), loads the checkpoints, and on fixed random inputs
-(256 normalised observations and latents, the same for every run) prints
+(256 normalised observations and latents, the same for every run) prints, for member `--member`,
 
 * the mean action's change from initialisation (rms over samples and action dims) and the Gaussian KL of
   that change (mean part, at the checkpoint's log-std), with the normalisation statistics held at their
@@ -18,7 +18,7 @@ Printed only; nothing is written to the run directories.
 
 from __future__ import annotations
 
-import sys
+import argparse
 
 import jax
 import jax.numpy as jnp
@@ -52,18 +52,19 @@ def rms(x):
     return float(jnp.sqrt(jnp.mean(x**2)))
 
 
-def report(path: str) -> None:
+def report(path: str, member: int = 0) -> None:
     run = analysis.load_run(path)
     if run.config.architecture != "hypernetwork":
         raise SystemExit(f"{path}: not a hypernetwork run ({run.config.architecture})")
     keys = run.members.keys_and_lrs(run.config.seed)
-    init = jax.tree.map(lambda x: x[0], jax.jit(jax.vmap(run.trainer.init))(*keys))
+    init = jax.tree.map(lambda x: x[member], jax.jit(jax.vmap(run.trainer.init))(*keys))
     s, e = inputs(init, run.trainer)
     at_init = analysis.Run(run.path, run.experiment, run.config, run.members, run.trainer,
-                           jax.tree.map(lambda x: x[None], init), 0)  # member 0's initial state as a Run
+                           jax.tree.map(lambda x: x[None], init), 0)  # the member's initial state as a Run
     g0 = analysis.generated(at_init, e)
     mu0, hidden0 = base_forward(g0, s)
-    print(f"{path} ({run.config.init}, lr {run.members.lrs[0]:g}, member 0)")
+    lr = float(keys[1][member])
+    print(f"{path} ({run.config.init}, lr {lr:g}, member {member}: {run.labels[member]})")
     scale = [f"{layer} fan-in x Var(kernel) {g0[layer]['kernel'].shape[1] * float(jnp.var(g0[layer]['kernel'])):.2f}"
              f" Var(bias) {float(jnp.var(g0[layer]['bias'])):.2f}" for layer in LAYERS]  # kernels (B, in, out)
     print(f"  init: rms mean action {rms(mu0):.3f}; saturated tanh units "
@@ -76,9 +77,10 @@ def report(path: str) -> None:
     ckpt.close()
     for step in steps:
         moved = analysis.load_run(path, step=step)
-        g1 = analysis.generated(moved, e)  # the same embeddings: only the hypernetwork's parameters differ
+        # the same embeddings: only the hypernetwork's parameters differ
+        g1 = analysis.generated(moved, e, member=member)
         mu1, _ = base_forward(g1, s)
-        log_std = moved.member(0).params["params"]["policy"]["log_std"]
+        log_std = moved.member(member).params["params"]["policy"]["log_std"]
         kl = 0.5 * jnp.mean(jnp.sum((mu1 - mu0) ** 2 / jnp.exp(2 * log_std), axis=-1))
         print(f"  chunk {step}: rms d(mu) {rms(mu1 - mu0):.3f}, mean-part KL {float(kl):.3f}, "
               f"log-std mean {float(log_std.mean()):+.3f}")
@@ -104,5 +106,9 @@ def report(path: str) -> None:
 
 
 if __name__ == "__main__":
-    for p in sys.argv[1:]:
-        report(p)
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+")
+    parser.add_argument("--member", type=int, default=0, help="which vmapped member (seed x lr) of each run")
+    args = parser.parse_args()
+    for p in args.runs:
+        report(p, args.member)
