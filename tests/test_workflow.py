@@ -145,6 +145,11 @@ def test_learning_rate_sweep_crossed_with_seeds(tmp_path):
                                                   "lr0.0001_seed_1"]
     _, returns, labels = read_metrics(tmp_path / "s")
     assert returns.shape == (2, 4) and labels[0] == "lr0.001_seed_0"
+    with open(tmp_path / "s" / "metrics.csv") as f:  # losses per learning rate too; their mean is the members'
+        for row in csv.DictReader(f):
+            per_lr = [float(row[f"approx_kl_lr{lr}"]) for lr in ("0.001", "0.0001")]
+            assert np.mean(per_lr) == pytest.approx(float(row["approx_kl"]), rel=1e-4)
+            assert per_lr[0] != per_lr[1]  # the two rates train differently
     assert summary["code"] == code_version()
 
 

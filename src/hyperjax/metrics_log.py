@@ -44,22 +44,26 @@ def curve_points(frames: np.ndarray, returns: np.ndarray) -> tuple[np.ndarray, n
 
 
 class MetricsLog:
-    """Appends rows to `out/metrics.csv`; `keep_chunks=k` (resume) first drops rows of chunks >= k."""
+    """Appends rows to `out/metrics.csv`; `keep_chunks=k` (resume) first drops rows of chunks >= k.
 
-    def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0):
+    Losses are logged as the mean over members; `groups` ({name: member indices}, e.g. one per learning rate
+    of a sweep) adds the mean over each group's members as columns `<loss>_<name>`."""
+
+    def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0, groups: dict[str, list[int]] | None = None):
+        self.groups = groups or {}
         self.columns = (["chunk", "frames", "return_mean", "return_se"] + [f"return_{x}" for x in labels]
-                        + list(METRIC_KEYS) + ["trials", "env_steps_per_second", "train_seconds"])
+                        + list(METRIC_KEYS) + [f"{k}_{g}" for g in self.groups for k in METRIC_KEYS]
+                        + ["trials", "env_steps_per_second", "train_seconds"])
         path = Path(out) / "metrics.csv"
         rows = []
         if keep_chunks and path.exists():
-            with open(path, newline="") as f:
-                rows = [r for r in csv.reader(f)][1:]
-            rows = [r for r in rows if int(r[0]) < keep_chunks]
-        self.last_train_seconds = float(rows[-1][-1]) if rows else 0.0
+            with open(path, newline="") as f:  # by column name: a file from an older hyperjax may lack some
+                rows = [r for r in csv.DictReader(f) if int(r["chunk"]) < keep_chunks]
+        self.last_train_seconds = float(rows[-1]["train_seconds"]) if rows else 0.0
         self._file = open(path, "w", newline="")
         self._csv = csv.writer(self._file)
         self._csv.writerow(self.columns)
-        self._csv.writerows(rows)
+        self._csv.writerows([r.get(c, "nan") for c in self.columns] for r in rows)
         self._file.flush()
         self._tb = None
         try:
@@ -76,8 +80,10 @@ class MetricsLog:
         mean, se = (float(x[0]) for x in curve_mean_se(returns[None]))
         # over the members whose losses are finite: a diverged member must not turn every later row into NaN
         losses = {k: mean_se(metrics[k])[0] for k in METRIC_KEYS}
+        losses.update({f"{k}_{g}": mean_se(np.asarray(metrics[k])[idx])[0]
+                       for g, idx in self.groups.items() for k in METRIC_KEYS})
         self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
-                            *(f"{losses[k]:.6g}" for k in METRIC_KEYS), int(np.sum(metrics["trials"])),
+                            *(f"{v:.6g}" for v in losses.values()), int(np.sum(metrics["trials"])),
                             f"{sps:.1f}", f"{train_seconds:.3f}"])
         self._file.flush()
         if self._tb is not None:  # a chunk in which no trial finished has no return: no point, rather than NaN

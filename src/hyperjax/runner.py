@@ -78,6 +78,12 @@ class Members:
             return [f"seed_{s}" for s in range(self.seeds)]
         return [f"lr{lr:g}_seed_{s}" for lr in self.lrs for s in range(self.seeds)]
 
+    def lr_groups(self) -> dict[str, list[int]]:
+        """{"lr<lr>": member indices} of a learning-rate sweep (members are lr-major); {} for one rate."""
+        if len(self.lrs) == 1:
+            return {}
+        return {f"lr{lr:g}": list(range(i * self.seeds, (i + 1) * self.seeds)) for i, lr in enumerate(self.lrs)}
+
     def keys_and_lrs(self, base_seed: int):
         keys = jax.random.split(jax.random.PRNGKey(base_seed), self.seeds)  # shared across lrs
         keys = jnp.concatenate([keys] * len(self.lrs))
@@ -267,7 +273,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     compile_seconds = time.perf_counter() - t0
     finite_fn = jax.jit(lambda s: _all_finite(s.params))
 
-    log = MetricsLog(out, members.labels, keep_chunks=start_chunk)
+    log = MetricsLog(out, members.labels, keep_chunks=start_chunk, groups=members.lr_groups())
     diverged = read_diverged(out, before_chunk=start_chunk)  # label -> chunk in which it went non-finite
     if diverged:  # a resume drops what the chunks it replays will record again
         write_diverged(out, diverged)
