@@ -19,8 +19,9 @@ import pytest
 import hyperjax
 from hyperjax.checkpoint import Checkpointer, LayoutError
 from hyperjax.config import Config
+from hyperjax.metrics_log import MetricsLog
 from hyperjax.runner import RunError, code_version, read_metrics, run
-from hyperjax.train import Trainer, make_train
+from hyperjax.train import METRIC_KEYS, Trainer, make_train
 
 TINY = Config(env="grid_world", frames=6 * 2 * 8 * 60, num_envs=8, num_steps=60, gru_size=8, base_size="XS",
               num_minibatches=2, updates_per_chunk=2, checkpoint_every=1, checkpoint_min_seconds=0,
@@ -238,3 +239,26 @@ def test_checkpoints_every_k_chunks_but_not_within_min_seconds(tmp_path):
     ck = Checkpointer(tmp_path / "spaced" / "checkpoints")
     assert ck.latest_step() == TINY.num_chunks
     ck.close()
+
+
+def test_resume_keeps_rows_of_a_metrics_file_without_per_lr_columns(tmp_path):
+    """A sweep logged before the per-learning-rate loss columns existed still resumes: its rows are kept by
+    column name, with NaN where the new columns have no value, and the train time is read from its column."""
+    labels, groups = ["lr0.1_seed_0", "lr0.01_seed_0"], {"lr0.1": [0], "lr0.01": [1]}
+    metrics = {**{k: np.array([0.1, 0.3]) for k in METRIC_KEYS}, "trials": np.array([1, 1])}
+    old = MetricsLog(tmp_path, labels)  # the earlier layout: member means only
+    for c in range(3):
+        old.write(chunk=c, frames=100 * (c + 1), returns=np.array([1.0, 2.0]), metrics=metrics, sps=10.0,
+                  train_seconds=c + 1.0)
+    old.close()
+    log = MetricsLog(tmp_path, labels, keep_chunks=2, groups=groups)
+    assert log.last_train_seconds == 2.0
+    log.write(chunk=2, frames=300, returns=np.array([1.0, 2.0]), metrics=metrics, sps=10.0, train_seconds=3.0)
+    log.close()
+    with open(tmp_path / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["chunk"] for r in rows] == ["0", "1", "2"]
+    assert all(float(r["approx_kl"]) == pytest.approx(0.2) for r in rows)
+    assert all(r["approx_kl_lr0.1"] == "nan" for r in rows[:2])
+    assert float(rows[2]["approx_kl_lr0.1"]) == pytest.approx(0.1)
+    assert float(rows[2]["approx_kl_lr0.01"]) == pytest.approx(0.3)
