@@ -46,14 +46,15 @@ def curve_points(frames: np.ndarray, returns: np.ndarray) -> tuple[np.ndarray, n
 class MetricsLog:
     """Appends rows to `out/metrics.csv`; `keep_chunks=k` (resume) first drops rows of chunks >= k.
 
-    Losses are logged as the mean over members; `groups` ({name: member indices}, e.g. one per learning rate
-    of a sweep) adds the mean over each group's members as columns `<loss>_<name>`."""
+    Losses are logged as the mean over members; `groups` ({name: its members, a slice or index list}, e.g.
+    one per learning rate of a sweep) adds the mean over each group's members as columns `<loss>_<name>`."""
 
-    def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0, groups: dict[str, list[int]] | None = None):
+    def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
+                 groups: dict[str, slice | list[int]] | None = None):
         self.groups = groups or {}
+        self.loss_columns = list(METRIC_KEYS) + [f"{k}_{g}" for g in self.groups for k in METRIC_KEYS]
         self.columns = (["chunk", "frames", "return_mean", "return_se"] + [f"return_{x}" for x in labels]
-                        + list(METRIC_KEYS) + [f"{k}_{g}" for g in self.groups for k in METRIC_KEYS]
-                        + ["trials", "env_steps_per_second", "train_seconds"])
+                        + self.loss_columns + ["trials", "env_steps_per_second", "train_seconds"])
         path = Path(out) / "metrics.csv"
         rows = []
         if keep_chunks and path.exists():
@@ -83,7 +84,7 @@ class MetricsLog:
         losses.update({f"{k}_{g}": mean_se(np.asarray(metrics[k])[idx])[0]
                        for g, idx in self.groups.items() for k in METRIC_KEYS})
         self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
-                            *(f"{v:.6g}" for v in losses.values()), int(np.sum(metrics["trials"])),
+                            *(f"{losses[c]:.6g}" for c in self.loss_columns), int(np.sum(metrics["trials"])),
                             f"{sps:.1f}", f"{train_seconds:.3f}"])
         self._file.flush()
         if self._tb is not None:  # a chunk in which no trial finished has no return: no point, rather than NaN

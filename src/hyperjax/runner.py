@@ -78,11 +78,13 @@ class Members:
             return [f"seed_{s}" for s in range(self.seeds)]
         return [f"lr{lr:g}_seed_{s}" for lr in self.lrs for s in range(self.seeds)]
 
-    def lr_groups(self) -> dict[str, list[int]]:
-        """{"lr<lr>": member indices} of a learning-rate sweep (members are lr-major); {} for one rate."""
-        if len(self.lrs) == 1:
-            return {}
-        return {f"lr{lr:g}": list(range(i * self.seeds, (i + 1) * self.seeds)) for i, lr in enumerate(self.lrs)}
+    def by_lr(self) -> list[tuple[float, slice]]:
+        """(learning rate, the slice of its members) per rate: members are lr-major, `seeds` per rate."""
+        return [(lr, slice(i * self.seeds, (i + 1) * self.seeds)) for i, lr in enumerate(self.lrs)]
+
+    def lr_groups(self) -> dict[str, slice]:
+        """{"lr<lr>": its members} of a learning-rate sweep, for MetricsLog's per-rate columns; {} for one rate."""
+        return {f"lr{lr:g}": members for lr, members in self.by_lr()} if len(self.lrs) > 1 else {}
 
     def keys_and_lrs(self, base_seed: int):
         keys = jax.random.split(jax.random.PRNGKey(base_seed), self.seeds)  # shared across lrs
@@ -179,8 +181,8 @@ def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarr
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for i, lr in enumerate(members.lrs):
-        r = returns[:, i * members.seeds:(i + 1) * members.seeds]
+    for lr, lr_members in members.by_lr():
+        r = returns[:, lr_members]
         x, mean, se = curve_points(frames, r)
         label = f"lr {lr:g}" if len(members.lrs) > 1 else f"mean of {members.seeds} seed(s)"
         (line,) = ax.plot(x, mean, label=label)
@@ -337,8 +339,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     per_member = final_metric(frames, returns)
     per_member[[members.labels.index(label) for label in diverged]] = np.nan
     per_lr = {}
-    for i, lr in enumerate(members.lrs):
-        m, se = mean_se(per_member[i * seeds:(i + 1) * seeds])
+    for lr, lr_members in members.by_lr():
+        m, se = mean_se(per_member[lr_members])
         per_lr[f"{lr:g}"] = {"return_mean": m, "return_se": se}
     best = max(per_lr, key=lambda k: np.nan_to_num(per_lr[k]["return_mean"], nan=-np.inf))
     summary = {
