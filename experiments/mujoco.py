@@ -8,12 +8,18 @@ Settings are VariBAD's per task (PPO epochs / minibatches / clip, entropy, gamma
 GRU, latent, decoder, KL weight) with the paper's changes: base size XL, learning rate 1e-4
 for hypernetworks and FiLM, 1e-3 for the standard model, GRU 256 as the paper's experiment
 sets, and the fork's budget of 7.5e7 frames. What differs from the reference: many parallel
-environments (2048 per seed, for the GPU) with a 100-step rollout per update instead of
+environments (2048 per seed, for the GPU) with a 25-step rollout per update instead of
 16 x 200-800; the recurrent state carries across rollouts, so trials of 400 steps span
-several updates. PPO keeps the reference's minibatch size in samples (its 16 x 200 = 3,200-frame
-batch over its minibatch count: `ppo_minibatch_samples`), so at 2048 envs an epoch takes 64x the
+many updates. Short rollouts buy back updates: at 2048 envs a 100-step rollout gives one PPO
+update per 204,800 frames (the reference: one per 3,200), and PPO's clipped step moves the policy
+only so far per update, so per frame it learned far slower (Ant-Dir at 2e7 frames, 5 seeds, GPU:
+Standard -16.8 with 100 steps, 157 with 25; results/table1_gpu_rollout25/). RL2 keeps 100: its PPO
+backpropagates through the GRU over the rollout, so there the rollout is also the BPTT horizon.
+
+PPO keeps the reference's minibatch size in samples (its 16 x 200 = 3,200-frame batch over its
+minibatch count: `ppo_minibatch_samples`), so at 2048 envs x 25 steps an epoch takes 16x the
 reference's minibatch count and the gradient steps per frame are the reference's; a fixed minibatch
-count would cut them 64-fold (the paper's 7.5e7 frames: ~2,900 PPO steps instead of ~188,000 for
+count would cut them 16-fold (the paper's 7.5e7 frames: ~11,700 PPO steps instead of ~188,000 for
 Cheetah-Dir). On a CPU, pass e.g. SET="num_envs=16" (slow, but it runs).
 """
 
@@ -32,7 +38,7 @@ def reference_minibatches(n: int) -> dict:
 # The ELBO of a 400-step trial has 401 x 400 (t, j) terms; the reference's MuJoCo configs sum 50 drawn t x 50
 # drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we. Their PPO uses the
 # clipped Huber value loss (ppo_use_huberloss), so do we.
-MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=100, base_size="XL", gru_size=256,
+MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=25, base_size="XL", gru_size=256,
                 encoder="varibad", vae_buffer_trials=4096, vae_subsample_elbos=50, vae_subsample_decodes=50,
                 value_loss="huber", checkpoint_every=10)
 
@@ -74,5 +80,5 @@ for task, base in TASKS.items():
             **settings, description=f"{TITLES[task]}: VariBAD + {NAMES[method]} (XL), {base.frames:.2g} frames")
     for method in ("standard", "bias"):
         EXPERIMENTS[f"{task}_rl2_{method}"] = base.replace(
-            **METHODS[method], encoder="rl2", gru_size=128,
+            **METHODS[method], encoder="rl2", gru_size=128, num_steps=100,
             description=f"{TITLES[task]}: RL2 (GRU 128) + {NAMES[method]} (XL), {base.frames:.2g} frames")

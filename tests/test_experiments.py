@@ -41,10 +41,10 @@ def test_mujoco_ppo_keeps_the_reference_minibatch_size_at_any_batch():
 
     reference = {"cheetah_dir": 4, "walker": 2, "ant_dir": 1, "humanoid_dir": 2}
     for task, n in reference.items():
-        for envs in (32, 2048, 16384):
+        for envs in (128, 2048, 16384):
             c = apply_overrides(experiments.get(f"{task}_bias"), [f"num_envs={envs}"])
             assert c.num_envs // c.minibatches * c.num_steps == 3200 // n  # samples per gradient step
             assert c.minibatches / c.steps_per_update == pytest.approx(n / 3200)  # gradient steps per frame
-    # 28 envs x 100 steps / 800 samples = 3 minibatches, which cannot split 28 envs evenly
+    # 100 envs x 25 steps / 800 samples = 3 minibatches, which cannot split 100 envs evenly
     with pytest.raises(ConfigError, match="ppo_minibatch_samples"):
-        apply_overrides(experiments.get("cheetah_dir_bias"), ["num_envs=28"])
+        apply_overrides(experiments.get("cheetah_dir_bias"), ["num_envs=100"])

@@ -36,7 +36,7 @@ def curve_mean_se(returns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def curve_points(frames: np.ndarray, returns: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(frames, mean, s.e.) of the chunks in which some member finished a trial: the points a curve joins.
-    With trials longer than a chunk and every env in step (MuJoCo: 400-step trials, 100-step updates) most
+    With trials longer than a chunk and every env in step (Cheetah-Dir: 400-step trials, no early termination) most
     chunks have none, and a line through their NaNs would not be drawn at all."""
     mean, se = curve_mean_se(returns)
     keep = np.isfinite(mean)

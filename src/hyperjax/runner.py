@@ -105,7 +105,7 @@ def final_metric(frames: np.ndarray, returns: np.ndarray, fraction: float = 0.01
 
     `frames (C,)` at the end of each logged chunk, `returns (C, S)` (NaN: no trial finished in that chunk).
     The window always holds each member's last chunk with a finished trial: when trials are longer than the
-    window (400-step MuJoCo trials, 100-step updates, every env in step: 3 chunks in 4 finish none), the last 1%
+    window (400-step MuJoCo trials, 100-step chunks, every env in step: 3 chunks in 4 finish none), the last 1%
     can be all NaN. NaN only for a member that never finished a trial."""
     returns = np.asarray(returns, dtype=float)
     finite = np.isfinite(returns)
