@@ -20,7 +20,8 @@ PPO keeps the reference's minibatch size in samples (its 16 x 200 = 3,200-frame 
 minibatch count: `ppo_minibatch_samples`), so at 2048 envs x 25 steps an epoch takes 16x the
 reference's minibatch count and the gradient steps per frame are the reference's; a fixed minibatch
 count would cut them 16-fold (the paper's 7.5e7 frames: ~11,700 PPO steps instead of ~188,000 for
-Cheetah-Dir). On a CPU, pass e.g. SET="num_envs=16" (slow, but it runs).
+Cheetah-Dir). On a CPU, pass e.g. SET="num_envs=128" (slow, but it runs): 128 x 25 = 3,200 frames per
+update is the smallest batch that still holds a whole reference minibatch on every task.
 """
 
 from __future__ import annotations
