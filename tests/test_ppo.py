@@ -74,6 +74,24 @@ def test_clipped_value_loss_mse_and_huber_match_numpy():
     assert got["huber"] < got["mse"]  # large errors count linearly
 
 
+def test_approx_kl_estimates_the_gaussian_kl_and_stays_non_negative():
+    """`approx_kl` is the k3 estimator (r - 1) - log r over samples of the rollout's policy: its mean is
+    KL(old || new), which for unit Gaussians shifted by mu is mu^2 / 2; every term is >= 0."""
+    from hyperjax.ppo.loss import ppo_loss
+
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=400_000)  # actions drawn from the old policy N(0, 1)
+    for mu in (0.1, 0.5):
+        old_logp, new_logp = -0.5 * a**2, -0.5 * (a - mu) ** 2  # the shared normaliser cancels in the ratio
+        z = jnp.zeros(a.shape)
+        _, parts = ppo_loss(jnp.asarray(new_logp), jnp.asarray(old_logp), z, z, z, z, z,
+                            clip_eps=0.2, value_coef=0.5, entropy_coef=0.0)
+        np.testing.assert_allclose(float(parts["approx_kl"]), mu**2 / 2, rtol=0.03)
+    _, parts = ppo_loss(jnp.asarray([100.0]), jnp.zeros(1), *(jnp.zeros(1),) * 5, clip_eps=0.2, value_coef=0.5,
+                        entropy_coef=0.0)
+    assert float(parts["approx_kl"]) == np.inf  # an overflowing ratio reads as an infinite KL, not NaN
+
+
 def test_value_loss_choice_is_validated():
     import pytest
 

@@ -19,7 +19,8 @@ def ppo_loss(new_logp, old_logp, advantages, new_value, old_value, returns, entr
              clip_eps: float, value_coef: float, entropy_coef: float, value_loss: str = "mse"):
     """All inputs share one shape (e.g. (T, B)); `advantages` already normalised over the minibatch
     (`normalise_advantages`). Returns (total, dict of parts), each a mean over the samples."""
-    ratio = jnp.exp(new_logp - old_logp)
+    log_ratio = new_logp - old_logp
+    ratio = jnp.exp(log_ratio)
     surrogate = jnp.minimum(ratio * advantages, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages)
     policy_loss = -surrogate.mean()
     v_clipped = old_value + jnp.clip(new_value - old_value, -clip_eps, clip_eps)
@@ -27,5 +28,5 @@ def ppo_loss(new_logp, old_logp, advantages, new_value, old_value, returns, entr
     v_loss = 0.5 * jnp.maximum(err(new_value, returns), err(v_clipped, returns)).mean()
     ent = entropy.mean()
     total = policy_loss + value_coef * v_loss - entropy_coef * ent
-    approx_kl = ((ratio - 1) - jnp.log(ratio)).mean()
+    approx_kl = ((ratio - 1) - log_ratio).mean()  # k3 estimator of KL(old || new); inf, not NaN, if ratio overflows
     return total, {"policy_loss": policy_loss, "value_loss": v_loss, "entropy": ent, "approx_kl": approx_kl}
