@@ -486,3 +486,40 @@ def test_env_state_survives_a_checkpoint(jitted, tmp_path):
         assert jax.tree.structure(back) == jax.tree.structure(state)
         for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(back), strict=True):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_cpu_cholesky_is_xla_op_and_matches_numpy():
+    """MJX's factorisations lower to XLA's own Cholesky on the CPU, not jaxlib's LAPACK call whose batch
+    fan-out can deadlock the thread pool (envs/mujoco/base.py), and give the same factors."""
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(64, 9, 9)).astype(np.float32)
+    spd = a @ np.swapaxes(a, -1, -2) + 9 * np.eye(9, dtype=np.float32)
+    hlo = jax.jit(jnp.linalg.cholesky).lower(spd).as_text()
+    assert "stablehlo.cholesky" in hlo and "potrf" not in hlo
+    np.testing.assert_allclose(np.asarray(jnp.linalg.cholesky(spd)), np.linalg.cholesky(spd.astype(np.float64)),
+                               rtol=1e-5, atol=1e-5)
+
+
+def test_vmapped_cheetah_step_at_1024_envs_finishes_on_cpu():
+    """The hang itself: with jaxlib 0.10's LAPACK Cholesky, 25 vmapped cheetah steps at 1024 envs never
+    returned on a 2-core machine (two factorisations blocking both pool threads). A subprocess, so a
+    regression fails here instead of hanging the suite."""
+    import subprocess
+    import sys
+
+    script = (
+        "import jax, jax.numpy as jnp\n"
+        "from mujoco import mjx\n"
+        "from hyperjax_envs import make\n"
+        "c = make('cheetah_dir').compiled\n"
+        "d = jax.vmap(lambda _: c.data0)(jnp.arange(1024))\n"
+        "def step(d, u):\n"
+        "    d = jax.vmap(lambda d, u: mjx.step(c.mx, d.replace(ctrl=u)))(d, u)\n"
+        "    return d, None\n"
+        "u = jax.random.uniform(jax.random.key(0), (25, 1024, c.mj.nu), minval=-1, maxval=1)\n"
+        "d, _ = jax.jit(lambda d, u: jax.lax.scan(step, d, u))(d, u)\n"
+        "print(bool(jnp.isfinite(d.qvel).all()))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().endswith("True")

@@ -63,6 +63,18 @@ State and the "lagged" quantities
     and `mjx.rne_postconstraint` (which fills `cfrc_ext`, as mj_forward did in MuJoCo 1.31/1.50,
     which VariBAD's README prescribes; MuJoCo >= 2.0 skips it unless a sensor needs it) is run on it
     once per env step where a task needs contact forces.
+
+Cholesky on the CPU
+    MJX factorises small dense matrices with `jax.scipy.linalg.cho_factor` (the mass matrix, the
+    Newton solver's Hessian, the implicit-damping system), and one `mjx.step` can run two of them
+    at once. jaxlib 0.10's CPU Cholesky (LAPACK potrf) splits a large batch over XLA's intra-op
+    thread pool and blocks its pool thread until the pieces are done; with as many factorisations
+    in flight as the pool has threads (two on a 2-core machine), no thread is left to run the
+    pieces and the process hangs for good (seen: a vmapped cheetah step at 1024+ envs on 2 cores).
+    So on the CPU this module lowers Cholesky to XLA's own `stablehlo.cholesky` op, which XLA
+    expands into plain loops (`use_xla_cholesky_on_cpu`). Its price on a 2-core CPU: 23-30% of
+    the cheetah's raw physics throughput at 128-512 envs, ~12% of a whole `cheetah_dir_bias` run
+    at 256 envs (BENCHMARKS.md). The GPU keeps cuSOLVER.
 """
 
 from __future__ import annotations
@@ -77,12 +89,30 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from jax.interpreters import mlir
+from jaxlib.mlir import ir
+from jaxlib.mlir.dialects import stablehlo
 from mujoco import mjx
 
 # Where brax keeps the gym MJCF files (brax is a dependency of the project; only its assets are used).
 ASSETS = importlib.resources.files("brax") / "envs" / "assets"
 
 _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
+
+
+def use_xla_cholesky_on_cpu() -> None:
+    """Lower `jax.lax.linalg.cholesky_p` on the CPU to XLA's Cholesky op instead of jaxlib's LAPACK
+    call, whose batch fan-out can deadlock XLA's CPU thread pool (module docstring). Applies to the
+    whole process from import on; other platforms are untouched."""
+
+    def lower(ctx, x):
+        del ctx
+        return [stablehlo.cholesky(x, lower=ir.BoolAttr.get(True))]
+
+    mlir.register_lowering(jax.lax.linalg.cholesky_p, lower, platform="cpu")
+
+
+use_xla_cholesky_on_cpu()
 
 
 class MjxState(NamedTuple):
