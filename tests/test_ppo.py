@@ -74,9 +74,10 @@ def test_clipped_value_loss_mse_and_huber_match_numpy():
     assert got["huber"] < got["mse"]  # large errors count linearly
 
 
-def test_approx_kl_estimates_the_gaussian_kl_and_stays_non_negative():
+def test_approx_kl_estimates_the_gaussian_kl_and_reads_inf_on_overflow():
     """`approx_kl` is the k3 estimator (r - 1) - log r over samples of the rollout's policy: its mean is
-    KL(old || new), which for unit Gaussians shifted by mu is mu^2 / 2; every term is >= 0."""
+    KL(old || new), which for unit Gaussians shifted by mu is mu^2 / 2. A ratio past float32's range
+    gives inf (it used to give NaN, inf - inf)."""
     from hyperjax.ppo.loss import ppo_loss
 
     rng = np.random.default_rng(3)
