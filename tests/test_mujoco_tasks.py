@@ -501,24 +501,23 @@ def test_cpu_cholesky_is_xla_op_and_matches_numpy():
 
 
 def test_vmapped_cheetah_step_at_1024_envs_finishes_on_cpu():
-    """The hang itself: with jaxlib 0.10's LAPACK Cholesky, 25 vmapped cheetah steps at 1024 envs never
-    returned on a 2-core machine (two factorisations blocking both pool threads). A subprocess, so a
-    regression fails here instead of hanging the suite."""
+    """The hang itself: with jaxlib 0.10's LAPACK Cholesky, 5 vmapped cheetah env steps (25 `mjx.step`s) at
+    1024 envs never returned on a 2-core machine (two factorisations blocking both pool threads). A
+    subprocess, so a regression fails here instead of hanging the suite."""
     import subprocess
     import sys
 
     script = (
         "import jax, jax.numpy as jnp\n"
-        "from mujoco import mjx\n"
         "from hyperjax_envs import make\n"
-        "c = make('cheetah_dir').compiled\n"
-        "d = jax.vmap(lambda _: c.data0)(jnp.arange(1024))\n"
-        "def step(d, u):\n"
-        "    d = jax.vmap(lambda d, u: mjx.step(c.mx, d.replace(ctrl=u)))(d, u)\n"
-        "    return d, None\n"
-        "u = jax.random.uniform(jax.random.key(0), (25, 1024, c.mj.nu), minval=-1, maxval=1)\n"
-        "d, _ = jax.jit(lambda d, u: jax.lax.scan(step, d, u))(d, u)\n"
-        "print(bool(jnp.isfinite(d.qvel).all()))\n"
+        "env, keys = make('cheetah_dir'), jax.random.split(jax.random.key(0), 1024)\n"
+        "state, _ = jax.vmap(env.reset)(keys, jax.vmap(env.sample_task)(keys))\n"
+        "def step(s, a):\n"
+        "    s, _, r, _ = jax.vmap(env.step)(keys, s, a)\n"
+        "    return s, r\n"
+        "actions = jax.random.uniform(keys[0], (5, 1024, env.action_dim), minval=-1, maxval=1)\n"
+        "_, rewards = jax.jit(lambda s, a: jax.lax.scan(step, s, a))(state, actions)\n"
+        "print(bool(jnp.isfinite(rewards).all()))\n"
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
