@@ -21,7 +21,7 @@ from hyperjax.checkpoint import Checkpointer, LayoutError
 from hyperjax.config import Config
 from hyperjax.metrics_log import MetricsLog
 from hyperjax.runner import RunError, code_version, read_metrics, run
-from hyperjax.train import METRIC_KEYS, Trainer, make_train
+from hyperjax.train import METRIC_KEYS, Trainer, finished_trial_stats, make_train
 
 TINY = Config(env="grid_world", frames=6 * 2 * 8 * 60, num_envs=8, num_steps=60, gru_size=8, base_size="XS",
               num_minibatches=2, updates_per_chunk=2, checkpoint_every=1, checkpoint_min_seconds=0,
@@ -262,3 +262,12 @@ def test_resume_keeps_rows_of_a_metrics_file_without_per_lr_columns(tmp_path):
     assert all(r["approx_kl_lr0.1"] == "nan" for r in rows[:2])
     assert float(rows[2]["approx_kl_lr0.1"]) == pytest.approx(0.1)
     assert float(rows[2]["approx_kl_lr0.01"]) == pytest.approx(0.3)
+
+
+def test_finished_trial_return_ignores_trials_in_progress():
+    """Only finished trials count, and a non-finite return of a trial still running does not reach the sum."""
+    returns = jnp.array([[3.0, jnp.inf], [jnp.nan, 5.0], [2.0, -jnp.inf]])  # (steps, envs)
+    dones = jnp.array([[True, False], [False, True], [False, False]])
+    stats = finished_trial_stats(returns, dones)
+    assert float(stats["trial_return_sum"]) == 8.0
+    assert float(stats["trials"]) == 2.0

@@ -80,6 +80,13 @@ METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm",
 VAE_METRIC_KEYS = ("vae_loss", "vae_reconstruction", "vae_kl")
 
 
+def finished_trial_stats(trial_returns: jax.Array, dones: jax.Array) -> dict:
+    """Sum and count of the returns of the trials that finished (`dones`); the running returns of trials still
+    in progress are left out by selection, so a non-finite one cannot reach the sum."""
+    return {"trial_return_sum": jnp.sum(jnp.where(dones, trial_returns, 0.0)),
+            "trials": jnp.sum(dones.astype(jnp.float32))}
+
+
 def clip_adam(config: Config, lr) -> optax.GradientTransformation:
     """PPO's optimiser: global-norm clip, then Adam (learning rate in the state, so `init(key, lr)` sweeps it)."""
     return optax.chain(
@@ -200,9 +207,8 @@ class Trainer:
                                                                                 keys[1:])
         _, _, _, last_value = self.policy_step(state, env.hidden, StepInput(env.obs, env.prev_action,
                                                                             env.prev_reward, env.trial_start))
-        done_f = dones.astype(jnp.float32)
-        episode_stats = {"trial_return_sum": jnp.sum(trial_returns * done_f), "trials": jnp.sum(done_f)}
-        return state._replace(env=env, key=keys[0], vae=vae), traj, last_value, disc_returns, episode_stats
+        return state._replace(env=env, key=keys[0], vae=vae), traj, last_value, disc_returns, \
+            finished_trial_stats(trial_returns, dones)
 
     # ---------------------------------------------------------------- update
     def _policy_out(self, params, state: TrainState, mb: Transition):
