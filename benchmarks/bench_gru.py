@@ -8,8 +8,8 @@
 
 Prints the median ms per call of each and their largest difference. The VAE's 3 steps per update are 14% of an
 ant_dir_bias update on an H200 at 25-step rollouts (BENCHMARKS.md, session 16). On the 2-core CPU the hoisted
-form is not faster (about 10% slower at both sizes below); unroll 4-8 gains 5-10% at ant's size, within the
-machine's noise, and loses 40-90% at grid's. So neither is in `encoders/` until a GPU run shows it pays:
+form is not faster (4-12% slower at both sizes below); unroll 4-8 gains 6-12% at ant's size, near the
+machine's run-to-run noise, and loses 40-90% at grid's. So neither is in `encoders/` until a GPU run shows it pays:
 
     python benchmarks/bench_gru.py                                # ant_dir_bias's VAE batch: 25 trials x 400 steps
     python benchmarks/bench_gru.py --trials 32 --steps 60 --gru 64  # grid_bias's
