@@ -207,8 +207,8 @@ class Trainer:
                                                                                 keys[1:])
         _, _, _, last_value = self.policy_step(state, env.hidden, StepInput(env.obs, env.prev_action,
                                                                             env.prev_reward, env.trial_start))
-        return state._replace(env=env, key=keys[0], vae=vae), traj, last_value, disc_returns, \
-            finished_trial_stats(trial_returns, dones)
+        stats = finished_trial_stats(trial_returns, dones)
+        return state._replace(env=env, key=keys[0], vae=vae), traj, last_value, disc_returns, stats
 
     # ---------------------------------------------------------------- update
     def _policy_out(self, params, state: TrainState, mb: Transition):
