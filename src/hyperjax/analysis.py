@@ -322,7 +322,7 @@ def rollout(run: Run, tasks=None, key: jax.Array | None = None, member: int = 0,
     play = jax.jit(partial(_play, run.trainer, steps=steps, greedy=greedy))
     record = play(state, tasks, key)
     in_trial = record["in_trial"]
-    trial_return = jnp.sum(record["reward"] * in_trial, axis=0)
+    trial_return = jnp.sum(jnp.where(in_trial, record["reward"], 0.0), axis=0)  # steps of the first trial only
     full = summary = None
     if run.config.architecture != "standard" and params != "none":
         theta = _theta(run.config, state.params, net)
