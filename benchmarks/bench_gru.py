@@ -1,6 +1,6 @@
 """VariBAD's GRU over whole trials, forward + backward, two ways (a candidate for issue 7's "unfused GRU steps"):
 
-  cell     flax's `nn.GRUCell` in a `lax.scan`, what `VAE.posteriors` runs now: per step, six small GEMMs
+  cell     flax's `nn.GRUCell` in a `lax.scan`, what `VAE.posteriors` runs: per step, six small GEMMs
            (three gates, from the input and from h) and as many weight-gradient GEMMs in the backward pass
   hoisted  the same arithmetic with the three input projections of all steps as one GEMM before the loop
            and the three recurrent ones merged into one GEMM per step
@@ -9,7 +9,9 @@
 Prints the median ms per call of each and their largest difference. The VAE's 3 steps per update are 14% of an
 ant_dir_bias update on an H200 at 25-step rollouts (BENCHMARKS.md, session 16). On the 2-core CPU the hoisted
 form is not faster (4-12% slower at both sizes below); unroll 4-8 gains 6-12% at ant's size, near the
-machine's run-to-run noise, and loses 40-90% at grid's. So neither is in `encoders/` until a GPU run shows it pays:
+machine's run-to-run noise, and loses 40-90% at grid's. On an H200 (session 17) at ant's size: cell 17.1 ms,
+hoisted 12.4 ms, unroll 4 11.6 ms, unroll 8 10.5 ms. So the MuJoCo experiments run the cell with unroll 8
+(`vae_gru_unroll`), Grid-World with 1, and the hoisted form stays here:
 
     python benchmarks/bench_gru.py                                # ant_dir_bias's VAE batch: 25 trials x 400 steps
     python benchmarks/bench_gru.py --trials 32 --steps 60 --gru 64  # grid_bias's

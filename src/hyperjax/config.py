@@ -54,6 +54,7 @@ class Config:
     vae_batch_trials: int = 25
     vae_subsample_elbos: int = 0  # 0: the ELBO at every t of the trial; else this many t per trial
     vae_subsample_decodes: int = 0  # 0: decode every transition of the trial; else this many per ELBO term
+    vae_gru_unroll: int = 1  # GRU steps per loop iteration of the VAE update's scan over a trial (same result)
 
     # --- policy ---
     architecture: str = "standard"
@@ -146,7 +147,8 @@ class Config:
             raise ConfigError(f"invalid value for {name}={getattr(self, name)!r}: {msg}")
 
         for name in ("frames", "num_envs", "num_steps", "gru_size", "latent_dim", "ppo_epochs",
-                     "num_minibatches", "latent_embedding_dim", "embed_dim", "checkpoint_every", "ppo_pass_samples"):
+                     "num_minibatches", "latent_embedding_dim", "embed_dim", "checkpoint_every", "ppo_pass_samples",
+                     "vae_gru_unroll"):
             if getattr(self, name) <= 0:
                 bad(name, "must be positive")
         if self.checkpoint_min_seconds < 0:

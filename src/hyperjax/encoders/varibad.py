@@ -172,7 +172,8 @@ class VAE(nn.Module):
             h = mdl.encoder.core.step(h, e)
             return h, h
 
-        _, hs = nn.scan(gru, variable_broadcast="params", split_rngs={"params": False})(self, h0, embedded)
+        _, hs = nn.scan(gru, variable_broadcast="params", split_rngs={"params": False},
+                        unroll=self.config.vae_gru_unroll)(self, h0, embedded)
         return self.encoder.heads(jnp.concatenate([h0[None], hs], axis=0))
 
     def decode(self, m, obs, action, next_obs):
