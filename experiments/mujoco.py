@@ -39,7 +39,7 @@ def reference_minibatches(n: int) -> dict:
 # The ELBO of a 400-step trial has 401 x 400 (t, j) terms; the reference's MuJoCo configs sum 50 drawn t x 50
 # drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we. Their PPO uses the
 # clipped Huber value loss (ppo_use_huberloss), so do we. The VAE update's GRU runs 8 steps per loop iteration over
-# each 400-step trial: the same posteriors, 38% faster forward + backward on an H200 (benchmarks/bench_gru.py).
+# each 400-step trial: the same posteriors, its forward + backward in 38% less time on an H200 (bench_gru.py).
 MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=25, base_size="XL", gru_size=256,
                 encoder="varibad", vae_buffer_trials=4096, vae_subsample_elbos=50, vae_subsample_decodes=50,
                 vae_gru_unroll=8, value_loss="huber", checkpoint_every=10)

@@ -132,8 +132,11 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample)
 def test_unrolled_gru_scan_gives_the_same_posteriors(trainer, state0):
     """`vae_gru_unroll` only changes how many GRU steps one loop iteration runs: 60-step trials, unroll 8
     (which leaves a remainder of 4 steps), must give the posteriors and their gradient of unroll 1."""
-    seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4, 0], 0, 1), state0.vae.buffer.trials)
-    seq = seq._replace(action=seq.action + 1, reward=seq.reward + 3.0, next_obs=seq.next_obs - 1.0)
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4, 0], 0, 1), state0.vae.buffer.trials)  # (60, 4, ...)
+    k = jax.random.split(jax.random.PRNGKey(1), 3)  # inputs that change every step
+    seq = seq._replace(action=jax.random.randint(k[0], seq.action.shape, 0, trainer.vae.action_dim),
+                       reward=jax.random.normal(k[1], seq.reward.shape),
+                       next_obs=jax.random.normal(k[2], seq.next_obs.shape))
     vaes = [VAE(CFG.replace(vae_gru_unroll=u), trainer.vae.obs_dim, trainer.vae.action_dim, trainer.vae.discrete)
             for u in (1, 8)]
 
@@ -141,8 +144,8 @@ def test_unrolled_gru_scan_gives_the_same_posteriors(trainer, state0):
         mean, logvar = vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)
         return jnp.sum(mean ** 2) + jnp.sum(jnp.exp(logvar)), (mean, logvar)
 
-    (l1, post1), g1 = jax.value_and_grad(loss, has_aux=True)(state0.vae.params, vaes[0])
-    (l8, post8), g8 = jax.value_and_grad(loss, has_aux=True)(state0.vae.params, vaes[1])
+    (_, post1), g1 = jax.value_and_grad(loss, has_aux=True)(state0.vae.params, vaes[0])
+    (_, post8), g8 = jax.value_and_grad(loss, has_aux=True)(state0.vae.params, vaes[1])
     assert post1[0].shape[0] == 61
     for a, b in zip(post1, post8, strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-6)
