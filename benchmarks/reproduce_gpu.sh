@@ -16,10 +16,11 @@ set -u
 SEEDS=${SEEDS:-5}
 # hypernetwork rows of one task (kaiming, hfi, bias, ...) compile to the same program: compile it once
 export JAX_COMPILATION_CACHE_DIR=${JAX_COMPILATION_CACHE_DIR:-/tmp/hyperjax_jax_cache}
-# A fresh machine compiles each program again (40-55 s for a MuJoCo task). A cache that an earlier call returned
-# (for the default folder: `tar -czf $OUT/jaxcache.tgz -C /tmp hyperjax_jax_cache`), unpacked here into the git-ignored .jaxcache/ and named in `carry`, is restored first. Entries are keyed by
-# program, card and jax version, so one from another card is simply not hit. (bench_gpu.py uses no cache: its
-# compile seconds are measured.)
+# A fresh machine compiles each program again (40-55 s for a MuJoCo task). A cache that an earlier call
+# returned (for the default folder: `tar -czf $OUT/jaxcache.tgz -C /tmp hyperjax_jax_cache`), unpacked here
+# into the git-ignored .jaxcache/ and named in `carry`, is restored first. Entries are keyed by program, card
+# and jax version, so one from another card is simply not hit. (bench_gpu.py uses no cache: its compile
+# seconds are measured.)
 carried=.jaxcache/$(basename "$JAX_COMPILATION_CACHE_DIR")
 if [ -d "$carried" ]; then mkdir -p "$JAX_COMPILATION_CACHE_DIR" && cp -r "$carried/." "$JAX_COMPILATION_CACHE_DIR/"; fi
 mkdir -p "$DEST"
