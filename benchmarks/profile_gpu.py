@@ -40,7 +40,6 @@ from bench_envs import bench  # noqa: E402
 from hyperjax import experiments  # noqa: E402
 from hyperjax.agent import StepInput  # noqa: E402
 from hyperjax.config import apply_overrides  # noqa: E402
-from hyperjax.encoders import varibad  # noqa: E402
 from hyperjax.ppo import distributions as dist  # noqa: E402
 from hyperjax.train import make_train  # noqa: E402
 
@@ -62,7 +61,7 @@ def timed(fn, *args, reps: int = 3):
 def policy_only(trainer, state):
     """`num_steps` agent steps on (a perturbed copy of) the rollout's first input, as the rollout takes them."""
     env, trial = state.env, trainer.trial
-    log_std = state.params["params"]["policy"].get("log_std") if not trial.discrete else None
+    log_std = trainer.log_std(state.params)
     x = StepInput(env.obs, env.prev_action, env.prev_reward, env.trial_start)
 
     def step(h, key):
@@ -138,11 +137,12 @@ def main() -> None:
     config = apply_overrides(base, [f"num_envs={args.batch}", *args.set])
     trainer = make_train(config)
     state = jax.jit(trainer.init)(jax.random.key(0))
-    if state.vae is not None:  # a full buffer, so the VAE steps run (an empty one skips them)
-        buffer = state.vae.buffer
+    if state.encoder is not None:  # a full VAE buffer, so the VAE steps run (an empty one skips them)
+        vae = state.encoder.vae
+        buffer = vae.buffer
         in_progress = jnp.arange(buffer.length.shape[1]) == buffer.current[:, None]  # stay empty: position 0
         full = jnp.where(in_progress, buffer.length, buffer.trials.reward.shape[2])
-        state = state._replace(vae=state.vae._replace(buffer=buffer._replace(length=full)))
+        state = state._replace(encoder=state.encoder._replace(vae=vae._replace(buffer=buffer._replace(length=full))))
     frames = config.num_envs * config.num_steps
     print(f"{args.exp}: {config.num_envs} envs x {config.num_steps} steps = {frames:,} frames per update, "
           f"{config.ppo_epochs} epochs x {config.minibatches} minibatches, {config.accumulation_passes} "
@@ -157,21 +157,22 @@ def main() -> None:
         elif part == "policy":
             seconds, compile_s, *_ = timed(lambda s: policy_only(trainer, s), state, reps=args.reps)
         elif part == "rollout":
-            seconds, compile_s, rollout, _ = timed(trainer._rollout, state, reps=args.reps)
+            seconds, compile_s, (_, rollout), _ = timed(trainer.rollout, state, reps=args.reps)
         elif part in ("ppo", "ppo_1mb"):
             if rollout is None:
-                rollout = jax.jit(trainer._rollout)(state)
-            _, traj, last_value, disc_returns, _ = rollout
+                _, rollout = jax.jit(trainer.rollout)(state)
             ppo_trainer = trainer if part == "ppo" else make_train(
                 config.replace(ppo_minibatch_samples=0, num_minibatches=1))
-            seconds, compile_s, *_ = timed(ppo_trainer._ppo, state, traj, last_value, disc_returns, reps=args.reps)
+            seconds, compile_s, *_ = timed(ppo_trainer.ppo_update, state, rollout, reps=args.reps)
         elif part == "vae":
-            if state.vae is None:
+            if trainer.encoder.update is None:
                 continue
-            seconds, compile_s, *_ = timed(lambda v, k: varibad.train_steps(trainer.vae, v, k), state.vae,
+            if rollout is None:
+                _, rollout = jax.jit(trainer.rollout)(state)
+            seconds, compile_s, *_ = timed(trainer.encoder.update, state.encoder, rollout.traj.latent,
                                           jax.random.key(1), reps=args.reps)
         elif part == "update":
-            seconds, compile_s, _, update = timed(lambda s: trainer._update(s, None), state, reps=args.reps)
+            seconds, compile_s, _, update = timed(lambda s: trainer.update(s), state, reps=args.reps)
         else:
             parser.error(f"unknown part {part!r}")
         results[part] = seconds
@@ -183,7 +184,7 @@ def main() -> None:
 
     if args.trace:
         if update is None:  # else the "update" part's compiled (and warmed-up) update is traced
-            update = jax.jit(lambda s: trainer._update(s, None))
+            update = jax.jit(lambda s: trainer.update(s))
             jax.block_until_ready(update(state))
         with jax.profiler.trace(str(args.trace), create_perfetto_trace=True):
             jax.block_until_ready(update(state))

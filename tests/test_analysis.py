@@ -152,8 +152,8 @@ def test_rollout_records_every_step_and_the_parameters_reproduce_the_policy(load
     # the generated network on the state embedding gives the logits the policy acts with
     trainer, state = loaded.trainer, loaded.member(0)
     t = 20
-    obs = trainer._norm_obs(state.obs_stats, jnp.asarray(roll.obs[t]))
-    logits, _ = trainer._act(state, state.params, obs, jnp.asarray(roll.latent[t]))
+    obs = trainer.normalise_obs(state.obs_stats, jnp.asarray(roll.obs[t]))
+    logits, _ = trainer.act(state, state.params, obs, jnp.asarray(roll.latent[t]))
     encoder = state.params["params"]["policy"]["state_encoder"]
     state_emb = jnp.tanh(obs @ encoder["kernel"] + encoder["bias"])
     params_t = jax.tree.map(lambda x: jnp.asarray(x[t]), roll.params)

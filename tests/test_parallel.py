@@ -43,8 +43,8 @@ SCRIPT = textwrap.dedent("""
             moved = jax.tree.map(lambda a: float(jnp.max(jnp.abs(a))), states[1].params)
             result[seeds] = {"max_diff": max(jax.tree.leaves(diffs)), "max_param": max(jax.tree.leaves(moved)),
                              "vae_diff": max(jax.tree.leaves(jax.tree.map(
-                                 lambda a, b: float(jnp.max(jnp.abs(a - b))), states[1].vae.params,
-                                 states[2].vae.params)))}
+                                 lambda a, b: float(jnp.max(jnp.abs(a - b))), states[1].encoder.vae.params,
+                                 states[2].encoder.vae.params)))}
     print(json.dumps(result))
 """)
 

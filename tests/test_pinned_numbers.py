@@ -43,8 +43,10 @@ def versions() -> dict:
 
 def learned_parameters(state) -> list:
     leaves = jax.tree.leaves(state.params)
-    if getattr(state, "vae", None) is not None:
+    if getattr(state, "vae", None) is not None:  # the trainer before the task-encoder interface
         leaves += jax.tree.leaves(state.vae.params)
+    if getattr(state, "encoder", None) is not None:
+        leaves += jax.tree.leaves(state.encoder.vae.params)
     return leaves
 
 

@@ -120,11 +120,12 @@ def test_accumulated_minibatch_gradient_equals_one_pass():
         assert (one.accumulation_passes, four.accumulation_passes) == (1, 4)
         t1, t4 = make_train(one), make_train(four)
         state = jax.jit(t1.init)(jax.random.PRNGKey(0))
-        _, traj, last_value, _, _ = jax.jit(t1._rollout)(state)
+        _, rollout = jax.jit(t1.rollout)(state)
+        traj, last_value = rollout.traj, rollout.last_value
         adv, ret = gae(traj.reward, traj.value, traj.done, last_value, one.gamma, one.gae_lambda)
         batch = (traj, normalise_advantages(adv), ret)
-        (l1, p1), g1 = jax.jit(t1._minibatch_grad)(state.params, state, batch)
-        (l4, p4), g4 = jax.jit(t4._minibatch_grad)(state.params, state, batch)
+        (l1, p1), g1 = jax.jit(t1.minibatch_gradient)(state.params, state, batch)
+        (l4, p4), g4 = jax.jit(t4.minibatch_gradient)(state.params, state, batch)
         assert float(l4) == pytest.approx(float(l1), rel=1e-5, abs=1e-7)
         for k in p1:
             assert float(p4[k]) == pytest.approx(float(p1[k]), rel=1e-5, abs=1e-7), k

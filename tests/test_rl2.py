@@ -17,7 +17,8 @@ def test_rollout_marks_trial_starts_only_at_trial_boundaries():
     state = trainer.init(jax.random.PRNGKey(0))
     starts = []
     for _ in range(3):  # 150 steps: trials of 60 steps straddle rollout boundaries
-        state, traj, *_ = trainer._rollout(state)
+        state, rollout = trainer.rollout(state)
+        traj = rollout.traj
         starts.append(np.asarray(traj.x.trial_start))
         # previous action and reward are blanked at every trial start
         assert np.all(np.asarray(traj.x.prev_reward)[traj.x.trial_start] == 0)

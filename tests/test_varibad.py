@@ -27,6 +27,11 @@ def state0(trainer):
     return jax.jit(trainer.init)(jax.random.PRNGKey(0))
 
 
+def vae_of(trainer) -> VAE:
+    """The VAE module the trainer's encoder runs (flax modules are definitions: an equal one is the same)."""
+    return VAE(trainer.config, trainer.trial.obs_dim, trainer.trial.action_dim, trainer.trial.discrete)
+
+
 def leaves_equal(a, b) -> bool:
     return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b),
                                                                                strict=True))
@@ -132,20 +137,20 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample)
 def test_unrolled_gru_scan_gives_the_same_posteriors(trainer, state0):
     """`vae_gru_unroll` only changes how many GRU steps one loop iteration runs: 60-step trials, unroll 8
     (which leaves a remainder of 4 steps), must give the posteriors and their gradient of unroll 1."""
-    seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4, 0], 0, 1), state0.vae.buffer.trials)  # (60, 4, ...)
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4, 0], 0, 1), state0.encoder.vae.buffer.trials)  # (60, 4, ...)
     k = jax.random.split(jax.random.PRNGKey(1), 3)  # inputs that change every step
-    seq = seq._replace(action=jax.random.randint(k[0], seq.action.shape, 0, trainer.vae.action_dim),
+    seq = seq._replace(action=jax.random.randint(k[0], seq.action.shape, 0, vae_of(trainer).action_dim),
                        reward=jax.random.normal(k[1], seq.reward.shape),
                        next_obs=jax.random.normal(k[2], seq.next_obs.shape))
-    vaes = [VAE(CFG.replace(vae_gru_unroll=u), trainer.vae.obs_dim, trainer.vae.action_dim, trainer.vae.discrete)
-            for u in (1, 8)]
+    trial = trainer.trial
+    vaes = [VAE(CFG.replace(vae_gru_unroll=u), trial.obs_dim, trial.action_dim, trial.discrete) for u in (1, 8)]
 
     def loss(params, vae):
         mean, logvar = vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)
         return jnp.sum(mean ** 2) + jnp.sum(jnp.exp(logvar)), (mean, logvar)
 
-    (_, post1), g1 = jax.value_and_grad(loss, has_aux=True)(state0.vae.params, vaes[0])
-    (_, post8), g8 = jax.value_and_grad(loss, has_aux=True)(state0.vae.params, vaes[1])
+    (_, post1), g1 = jax.value_and_grad(loss, has_aux=True)(state0.encoder.vae.params, vaes[0])
+    (_, post8), g8 = jax.value_and_grad(loss, has_aux=True)(state0.encoder.vae.params, vaes[1])
     assert post1[0].shape[0] == 61
     for a, b in zip(post1, post8, strict=True):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-6, atol=1e-6)
@@ -158,12 +163,12 @@ def test_unrolled_gru_scan_gives_the_same_posteriors(trainer, state0):
 
 def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(trainer, state0):
     state = state0
-    vae, params = trainer.vae, state.vae.params
+    vae, params = vae_of(trainer), state.encoder.vae.params
     posteriors = jax.jit(lambda p, seq: vae.apply(p, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors))
     zero_h = jnp.zeros((1, CFG.gru_size))
     prior = np.concatenate(vae.apply(params, zero_h, method=VAE.latent), axis=-1)[0]
     # the prior is the heads applied to the zero hidden state, whatever the trial holds
-    b = state.vae.buffer.trials
+    b = state.encoder.vae.buffer.trials
     seq = jax.tree.map(lambda x: jnp.swapaxes(x[:4, 0], 0, 1), b)
     mean, logvar = posteriors(params, seq._replace(action=seq.action + 1, reward=seq.reward + 3.0,
                                                     next_obs=seq.next_obs - 1.0))
@@ -171,9 +176,10 @@ def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(
                                atol=1e-6)
 
     latents, starts, trajs = [], [], []
-    rollout = jax.jit(trainer._rollout)
+    rollout = jax.jit(trainer.rollout)
     for _ in range(3):  # 150 steps per env: trials at steps 0..59, 60..119, 120..
-        state, traj, *_ = rollout(state)
+        state, r = rollout(state)
+        traj = r.traj
         latents.append(np.asarray(traj.latent))
         starts.append(np.asarray(traj.x.trial_start))
         trajs.append(traj)
@@ -183,7 +189,7 @@ def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(
     assert not np.allclose(latents[~starts], prior, atol=1e-3)  # later posteriors move away from it
 
     # two trials per env are complete, in slots 0 and 1 of each env's ring (K = 24 / 8 + 1 = 4 slots)
-    buf = state.vae.buffer
+    buf = state.encoder.vae.buffer
     assert buf.length.shape == (CFG.num_envs, 4)
     np.testing.assert_array_equal(np.asarray(buf.complete()), np.broadcast_to([True, True, False, False], (8, 4)))
     obs = np.concatenate([np.asarray(t.x.obs) for t in trajs])
@@ -241,19 +247,20 @@ def test_trial_rings_keep_each_envs_latest_complete_trials_of_any_length_and_sam
 
 
 def test_ppo_loss_has_exactly_zero_gradient_wrt_vae_params_through_the_rollout(trainer, state0):
-    state, *_ = jax.jit(trainer._rollout)(state0)  # a trial in progress: latents are not just the prior
+    state, _ = jax.jit(trainer.rollout)(state0)  # a trial in progress: latents are not just the prior
 
     def ppo_loss_of(vae_params):
-        s = state._replace(vae=state.vae._replace(params=vae_params))
-        s, traj, last_value, _, _ = trainer._rollout(s)
+        s = state._replace(encoder=state.encoder._replace(vae=state.encoder.vae._replace(params=vae_params)))
+        s, rollout = trainer.rollout(s)
+        traj, last_value = rollout.traj, rollout.last_value
         adv, returns = gae(traj.reward, traj.value, traj.done, last_value, CFG.gamma, CFG.gae_lambda)
-        loss, _ = trainer._loss(s.params, s, traj, adv, returns)
+        loss, _ = trainer.loss(s.params, s, traj, adv, returns)
         return loss, traj.latent
 
-    grads, latents = jax.jit(jax.grad(ppo_loss_of, has_aux=True))(state.vae.params)
+    grads, latents = jax.jit(jax.grad(ppo_loss_of, has_aux=True))(state.encoder.vae.params)
     assert all(np.all(np.asarray(g) == 0) for g in jax.tree.leaves(grads))
     # ... although the latents the loss sees do depend on the encoder
-    moved = jax.tree.map(lambda x: x * 1.5 + 0.1, state.vae.params)
+    moved = jax.tree.map(lambda x: x * 1.5 + 0.1, state.encoder.vae.params)
     assert not np.allclose(np.asarray(jax.jit(ppo_loss_of)(moved)[1]), np.asarray(latents))
 
 
@@ -261,13 +268,13 @@ def test_ppo_only_update_leaves_vae_unchanged_and_vae_steps_train_it(state0):
     state = state0
     two_updates = lambda cfg: jax.jit(make_train(cfg.replace(updates_per_chunk=2)).run_chunk)
     after, metrics = two_updates(CFG.replace(vae_updates=0))(state)
-    assert int(after.vae.buffer.complete().sum()) == CFG.num_envs  # trials of 60 steps ended during update 2
-    assert leaves_equal(after.vae.params, state.vae.params)
+    assert int(after.encoder.vae.buffer.complete().sum()) == CFG.num_envs  # trials of 60 steps ended during update 2
+    assert leaves_equal(after.encoder.vae.params, state.encoder.vae.params)
     assert not leaves_equal(after.params, state.params)
     assert float(metrics["vae_loss"]) == 0.0
 
     after, metrics = two_updates(CFG)(state)
-    enc0, enc1 = state.vae.params["params"]["encoder"], after.vae.params["params"]["encoder"]
+    enc0, enc1 = state.encoder.vae.params["params"]["encoder"], after.encoder.vae.params["params"]["encoder"]
     assert not leaves_equal(enc0, enc1) and float(metrics["vae_loss"]) > 0
     assert set(METRIC_KEYS) <= set(metrics)
 
@@ -282,11 +289,12 @@ def test_reward_reconstruction_falls_and_the_posterior_explains_the_trial_better
     state, metrics = jax.jit(trainer.train)(jax.random.PRNGKey(0))
     rec = np.asarray(metrics["vae_reconstruction"])  # per-trial sum over 61 x 60 decodes, per chunk
     # per decoded reward, under the mean of q_t: the prior (t = 0) vs the posterior after the whole trial
-    seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), varibad.sample_trials(state.vae.buffer, jax.random.PRNGKey(5),
-                                                                               64))
-    mean, _ = trainer.vae.apply(state.vae.params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)
-    pred = trainer.vae.apply(state.vae.params, mean[:, None], seq.obs[None], seq.action[None], seq.next_obs[None],
-                             method=VAE.decode)
+    vae, vae_state = vae_of(trainer), state.encoder.vae
+    drawn = varibad.sample_trials(vae_state.buffer, jax.random.PRNGKey(5), 64)
+    seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), drawn)
+    mean, _ = vae.apply(vae_state.params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)
+    pred = vae.apply(vae_state.params, mean[:, None], seq.obs[None], seq.action[None], seq.next_obs[None],
+                     method=VAE.decode)
     per_t = np.asarray(varibad.nll(cfg, True, pred, seq.reward[None], seq.next_obs[None]).mean((1, 2)))
     print("reconstruction per chunk", rec, "; per reward at t=0", per_t[0], "at t=L", per_t[-1])
     assert np.all(np.isfinite(rec)) and rec[-1] < 0.7 * rec[0]  # measured 998 -> 553

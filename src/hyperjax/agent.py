@@ -4,9 +4,8 @@ Every encoder gives the policy a *latent* per step; `act(obs, latent)` is the ac
 
 * RL2 (`config.encoder == "rl2"`): params `{"params": {"encoder": ..., "policy": ...}}`; the latent is
   the GRU state. `encode` folds one step `(a_{t-1}, r_{t-1}, s_t)` into it (reset at trial starts),
-  `__call__` = encode + act, and `unroll` runs a whole rollout `(T, B, ...)` for RL2's recurrent PPO
-  update: inputs embedded at once, only the GRU cell inside `lax.scan`, then the policy on all
-  `T * B` samples in one batch.
+  `__call__` = encode + act, and `encode_sequence` runs the GRU over a whole rollout `(T, B, ...)` for
+  RL2's recurrent PPO update: inputs embedded at once, only the GRU cell inside `lax.scan`.
 * VariBAD: params `{"params": {"policy": ...}}` only. The recurrent VAE (`encoders/varibad.py`) has
   its own parameters and optimiser; its latents enter `act` as constants.
 """
@@ -65,8 +64,8 @@ class Agent(nn.Module):
         actor_out, value = self.act(x.obs, h)
         return h, actor_out, value
 
-    def unroll(self, h0: jax.Array, xs: StepInput):
-        """RL2, a rollout: `h0 (B, H)`, `xs` leading `(T, B)` -> (h_T, actor_out (T, B, A), value (T, B))."""
+    def encode_sequence(self, h0: jax.Array, xs: StepInput) -> jax.Array:
+        """RL2, a rollout: `h0 (B, H)`, `xs` leading `(T, B)` -> the GRU state after each step `(T, B, H)`."""
         embedded = self._embed(xs)
 
         def gru(h, inp):
@@ -74,14 +73,9 @@ class Agent(nn.Module):
             h = self.encoder.step(reset_at_trial_start(h, start), e)
             return h, h
 
-        h_T, hs = nn.scan(lambda mdl, h, inp: gru(h, inp), variable_broadcast="params", split_rngs={"params": False})(
+        _, hs = nn.scan(lambda mdl, h, inp: gru(h, inp), variable_broadcast="params", split_rngs={"params": False})(
             self, h0, (embedded, xs.trial_start))
-        actor_out, value = self.act(xs.obs, hs)
-        return h_T, actor_out, value
-
-
-def unroll(agent: Agent, params, h0: jax.Array, xs: StepInput):
-    return agent.apply(params, h0, xs, method=Agent.unroll)
+        return hs
 
 
 def init_params(agent: Agent, key: jax.Array, obs_dim: int):

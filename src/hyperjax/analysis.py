@@ -30,12 +30,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hyperjax.agent import Agent, StepInput, init_params, latent_size
+from hyperjax.agent import Agent, init_params, latent_size
 from hyperjax.config import SCHEMES, Config, ConfigError, from_dict
 from hyperjax.networks.base import BASE_SIZES, base_shapes, layer_names
 from hyperjax.networks.film import film_generate
 from hyperjax.networks.hypernetwork import generate
-from hyperjax.ppo import distributions as dist
 from hyperjax.runner import Members, RunError, read_config, read_metrics
 from hyperjax.train import Trainer, TrainState, make_train, make_trial
 
@@ -191,17 +190,6 @@ def _batch_size(tasks) -> int:
 # --- generated parameters --------------------------------------------------------------------
 
 
-def _policy_params(state: TrainState):
-    return state.params["params"]["policy"]
-
-
-def embed(trainer: Trainer, state: TrainState, latent: jax.Array) -> jax.Array:
-    """The hypernetwork's input e for the encoder's `latent (..., L)`: normalised as in training, then the
-    policy's latent encoder (Linear -> tanh, networks/policy.py)."""
-    layer = _policy_params(state)["latent_encoder"]
-    return jnp.tanh(trainer.policy_latent(state, latent) @ layer["kernel"] + layer["bias"])
-
-
 def _generate(architecture: str, theta, e: jax.Array):
     """Base parameters from embeddings `e (..., dz)`: leaves (..., *shape)."""
     lead = e.shape[:-1]
@@ -270,38 +258,16 @@ class Rollout(NamedTuple):
 
 
 def _play(trainer: Trainer, state: TrainState, tasks, key: jax.Array, steps: int, greedy: bool):
-    """Run `steps` steps of one trial per task as the trainer's rollout does, tasks never resampled."""
-    trial, cfg = trainer.trial, trainer.config
-    B = _batch_size(tasks)
+    """`steps` steps of one trial per task with the trainer's own `play` (tasks never resampled), plus the
+    policy's latent embedding at every step."""
     k_reset, k_steps = jax.random.split(key)
-    trial_state, obs = jax.vmap(trial.reset)(jax.random.split(k_reset, B), tasks)
-    prev_action = jnp.zeros((B,), jnp.int32) if trial.discrete else jnp.zeros((B, trial.action_dim))
-    log_std = None if trial.discrete else _policy_params(state)["log_std"]
-    step_fn = jax.vmap(partial(trial.step, resample_task=False))
-
-    def step(carry, k):
-        trial_state, obs, prev_action, prev_reward, start, hidden, ended = carry
-        hidden, latent, actor_out, _ = trainer.policy_step(state, hidden, StepInput(obs, prev_action, prev_reward,
-                                                                                      start))
-        if greedy:
-            action = jnp.argmax(actor_out, axis=-1) if trial.discrete else actor_out
-        else:
-            action = dist.sample(k, actor_out, log_std, trial.discrete)
-        env_action = action if trial.discrete else jnp.clip(action, -1.0, 1.0)
-        trial_state, ts = step_fn(trial_state, env_action)
-        hidden = trainer.observe(state, hidden, env_action, ts.reward, ts.next_obs, ts.done)
-        zero_if_done = lambda v: jnp.where(ts.done.reshape(ts.done.shape + (1,) * (v.ndim - 1)), 0, v)
-        record = {"obs": obs, "next_obs": ts.next_obs, "action": env_action, "reward": ts.reward,
-                  "episode_done": ts.episode_done, "in_trial": ~ended, "latent": latent,
-                  "embedding": embed(trainer, state, latent)}
-        carry = (trial_state, ts.obs, zero_if_done(action), zero_if_done(ts.reward), ts.done, hidden,
-                 ended | ts.done)
-        return carry, record
-
-    carry = (trial_state, obs, prev_action, jnp.zeros(B), jnp.ones(B, bool), jnp.zeros((B, cfg.gru_size)),
-             jnp.zeros(B, bool))
-    _, record = jax.lax.scan(step, carry, jax.random.split(k_steps, steps))
-    return record
+    env = trainer.reset_envs(k_reset, _batch_size(tasks), tasks)
+    transition, ts = trainer.play(state, env, k_steps, steps, greedy)
+    in_trial = jnp.cumsum(ts.done, axis=0) - ts.done == 0  # up to and including the step that ends the first trial
+    action = transition.action if trainer.trial.discrete else jnp.clip(transition.action, -1.0, 1.0)
+    return {"obs": transition.x.obs, "next_obs": ts.next_obs, "action": action, "reward": ts.reward,
+            "episode_done": ts.episode_done, "in_trial": in_trial, "latent": transition.latent,
+            "embedding": trainer.embedding(state, transition.x.obs, transition.latent)}
 
 
 def rollout(run: Run, tasks=None, key: jax.Array | None = None, member: int = 0, greedy: bool = False,
@@ -454,9 +420,9 @@ def init_generated(config: Config, key: jax.Array, n: int = 16, net: str = "acto
     def draw(key):
         k_params, k_latent = jax.random.split(key)
         params = init_params(agent, k_params, trial.obs_dim)
-        layer = params["params"]["policy"]["latent_encoder"]
         latent = jax.random.normal(k_latent, (n, latent_size(config)))
-        e = jnp.tanh(latent @ layer["kernel"] + layer["bias"])
+        _, sown = agent.apply(params, jnp.zeros((n, trial.obs_dim)), latent, method=Agent.act, mutable="intermediates")
+        e = sown["intermediates"]["policy"]["embedding"][0]
         return e, _generate(config.architecture, _theta(config, params, net), e)
 
     return draw(key)

@@ -11,6 +11,7 @@ import jax
 import jax.numpy as jnp
 from flax import linen as nn
 
+from hyperjax.encoders.base import TaskEncoder
 from hyperjax.initialisers.base import orthogonal
 
 
@@ -52,3 +53,28 @@ class TransitionGRU(nn.Module):
 def reset_at_trial_start(h: jax.Array, trial_start: jax.Array) -> jax.Array:
     """Zero the hidden state of every env whose trial starts now; `h (B, H)`, `trial_start (B,)`."""
     return jnp.where(trial_start[:, None], 0.0, h)
+
+
+def task_encoder(agent, hidden_size: int) -> TaskEncoder:
+    """RL2 as a `TaskEncoder`: the GRU's weights are the agent's (`agent.encode`, `agent.encode_sequence`),
+    so the PPO loss trains them; the latent is the GRU state itself, and there is no state or update of
+    its own."""
+
+    def latent(params, state, h, x):
+        h = agent.apply(params, h, x, method="encode")
+        return h, h
+
+    def loss_latents(params, state, h0, xs, latents):
+        return agent.apply(params, h0, xs, method="encode_sequence")
+
+    return TaskEncoder(
+        init=lambda key, num_envs, trial_length: None,
+        latent=latent,
+        policy_input=lambda state, latent: latent,
+        observe=lambda state, h, action, reward, next_obs, done: h,
+        record=lambda state, obs, action, reward, next_obs, done: state,
+        loss_latents=loss_latents,
+        update=None,
+        hidden_size=hidden_size,
+        latent_size=hidden_size,
+    )

@@ -29,8 +29,7 @@ Data. Every env owns a ring of `K = ceil(vae_buffer_trials / E) + 1` trial slots
 position in the trial, and moves to the next slot (evicting that env's oldest trial) when the trial ends.
 The other K - 1 slots hold its most recent complete trials, so the buffer keeps at least
 `vae_buffer_trials` of them (`E * (K - 1)`), and each VAE step samples `vae_batch_trials` uniformly among
-the complete ones. Each step writes E transitions in place; no trial is ever copied (a commit that copied
-every env's whole trial each step was 17% of an ant_dir_bias update at 16,384 envs on an H200). Trials may
+the complete ones. Each step writes E transitions in place; no trial is ever copied. Trials may
 straddle rollouts and have any length (MuJoCo terminations end episodes early), and nothing depends on
 `num_steps`: a trial is sampled only once complete.
 """
@@ -45,8 +44,11 @@ import optax
 from flax import linen as nn
 
 from hyperjax.config import Config, ConfigError
+from hyperjax.encoders.base import TaskEncoder
 from hyperjax.encoders.rl2 import TransitionGRU, encode_action
+from hyperjax.ppo.normalisation import RunningStats, init_stats, normalise, update_stats
 
+VAE_METRIC_KEYS = ("vae_loss", "vae_reconstruction", "vae_kl")
 # hidden widths of the decoder MLP, from the reference's Grid-World and MuJoCo configs
 DECODER_LAYERS = {True: (32, 32), False: (64, 32)}  # keyed by `discrete`
 
@@ -374,7 +376,7 @@ def train_steps(vae: VAE, state: VAEState, key: jax.Array):
     cfg = vae.config
     optimizer = make_optimizer(cfg)
     grad_fn = jax.value_and_grad(lambda p, batch, k: elbo_loss(vae, p, batch, k), has_aux=True)
-    zeros = {"vae_loss": jnp.float32(0), "vae_reconstruction": jnp.float32(0), "vae_kl": jnp.float32(0)}
+    zeros = dict.fromkeys(VAE_METRIC_KEYS, jnp.float32(0))
     if cfg.vae_updates == 0:
         return state, zeros
 
@@ -392,3 +394,52 @@ def train_steps(vae: VAE, state: VAEState, key: jax.Array):
     (params, opt_state), metrics = jax.lax.cond(jnp.any(state.buffer.complete()), train, lambda c: (c, zeros),
                                                 (state.params, state.opt_state))
     return state._replace(params=params, opt_state=opt_state), metrics
+
+
+# --- as the trainer's task encoder -------------------------------------------------------------
+
+
+class EncoderState(NamedTuple):
+    vae: VAEState
+    latent_stats: RunningStats  # of the rollouts' (mean, logvar), for the policy's input
+
+
+def task_encoder(vae: VAE) -> TaskEncoder:
+    """VariBAD as a `TaskEncoder`: the VAE's weights live in its own state and train on the ELBO only; the
+    policy gets q_t's (mean, logvar) as a constant (stop_gradient), normalised with running statistics when
+    `normalise_latent`, and the PPO loss reuses the rollout's latents."""
+    cfg = vae.config
+
+    def init(key, num_envs, trial_length):
+        return EncoderState(init_state(vae, key, num_envs, trial_length), init_stats((2 * cfg.latent_dim,)))
+
+    def latent(params, state, h, x):
+        mean, logvar = vae.apply(state.vae.params, h, method=VAE.latent)  # q_t; the prior at a trial start
+        return h, jax.lax.stop_gradient(jnp.concatenate([mean, logvar], axis=-1))
+
+    def policy_input(state, latent):
+        return normalise(state.latent_stats, latent) if cfg.normalise_latent else latent
+
+    def observe(state, h, action, reward, next_obs, done):
+        h = vae.apply(state.vae.params, h, action, reward, next_obs, method=VAE.step)
+        return jnp.where(done[:, None], 0.0, h)
+
+    def update(state, latents, key):
+        latent_stats = state.latent_stats
+        if cfg.normalise_latent:
+            latent_stats = update_stats(latent_stats, latents.reshape(-1, latents.shape[-1]))
+        vae_state, metrics = train_steps(vae, state.vae, key)
+        return EncoderState(vae_state, latent_stats), metrics
+
+    return TaskEncoder(
+        init=init,
+        latent=latent,
+        policy_input=policy_input,
+        observe=observe,
+        record=lambda state, *step: state._replace(vae=record(state.vae, *step)),
+        loss_latents=lambda params, state, h0, xs, latents: latents,
+        update=update,
+        hidden_size=cfg.gru_size,
+        latent_size=2 * cfg.latent_dim,
+        metric_keys=VAE_METRIC_KEYS,
+    )

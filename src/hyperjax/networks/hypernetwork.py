@@ -56,7 +56,7 @@ def fused_dense(x: jax.Array, z: jax.Array, kernel_head, bias_head, order: str |
     -> (B, o); per-sample weights (B, i, o) never exist. Two contraction orders, same numbers:
 
     * "slices": `sum_k z_k (x @ W_K[k])`, one GEMM of x against all k slices, (B, k, o), then a
-      per-sample contraction with z. On a 2-core CPU the whole training step runs 1.4-2x faster so.
+      per-sample contraction with z: the faster order on a CPU.
     * "outer": the outer product `z (x) x` (B, k*i) times W_K reshaped (k*i, o): one large GEMM, the
       better shape for a GPU.
 

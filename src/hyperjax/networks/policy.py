@@ -10,7 +10,7 @@
 The actor and the critic each have their own base network (and hypernetwork heads); the
 state and latent encoders are shared. Returns `(actor_out (B, A), value (B,))`: logits for a
 categorical policy, means for a Gaussian one (its state-independent log-std is the
-`log_std` parameter).
+`log_std` parameter). The embedding `e` is sown as `intermediates/embedding` for analysis.
 """
 
 from __future__ import annotations
@@ -45,6 +45,7 @@ class ActorCritic(nn.Module):
                                       name="state_encoder")(obs))
         e = jnp.tanh(nn.Dense(cfg.latent_embedding_dim, kernel_init=normc(cfg.hidden_gain), bias_init=zeros,
                               name="latent_encoder")(latent))
+        self.sow("intermediates", "embedding", e)  # kept only when applied with mutable="intermediates"
 
         if cfg.architecture == "standard":
             x = jnp.concatenate([state_emb, e], axis=-1)

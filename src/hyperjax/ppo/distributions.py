@@ -25,3 +25,8 @@ def entropy(actor_out, log_std, discrete: bool):
         logp = jax.nn.log_softmax(actor_out)
         return -jnp.sum(jnp.exp(logp) * logp, axis=-1)
     return jnp.broadcast_to(jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e)), actor_out.shape[:-1])
+
+
+def mode(actor_out, discrete: bool):
+    """The most likely action: the argmax of the logits, or the Gaussian's mean."""
+    return jnp.argmax(actor_out, axis=-1) if discrete else actor_out
