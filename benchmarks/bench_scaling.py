@@ -41,7 +41,7 @@ def measure(name: str, devices: list, envs: int, seeds: int, chunks: int, overri
     state, chunk = parallel.sharded_chunk(trainer, state, devices, seeds)
     compile_s = time.perf_counter() - t0
     frames = chunks * config.chunk_updates * config.steps_per_update * seeds
-    return {"sps": frames / time_chunks(chunk, state, chunks), "compile_s": compile_s}
+    return {"sps": frames / time_chunks(lambda s: chunk(s, 0), state, chunks), "compile_s": compile_s}
 
 
 def main() -> None:

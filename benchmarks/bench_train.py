@@ -40,9 +40,13 @@ def measure(name: str, overrides: list[str], seeds: int, chunks: int = 8) -> dic
 
 CASES = [
     # (label, experiment, overrides, seeds)
-    ("grid_rl2 (RL2, XS, 64 envs x 60), 5 seeds vmapped", "grid_rl2", ["updates_per_chunk=10"], 5),
+    # the faithful schedule (the reference's 16 envs x 60 steps per update, evaluation every 5 updates) and the
+    # `+large_batch` preset (64 x 60: 4x fewer updates per frame), each with its evaluation cost included
+    ("grid_rl2 (RL2, XS, 16 envs x 60), 5 seeds vmapped", "grid_rl2", ["updates_per_chunk=10"], 5),
+    ("grid_rl2+large_batch (64 envs x 60), 5 seeds vmapped", "grid_rl2+large_batch", ["updates_per_chunk=10"], 5),
     ("grid_rl2, 1 seed", "grid_rl2", ["updates_per_chunk=10"], 1),
-    ("grid_bias (VariBAD + HN XS, 64 envs x 60), 5 seeds vmapped", "grid_bias", ["updates_per_chunk=4"], 5),
+    ("grid_bias (VariBAD + HN XS, 16 envs x 60), 5 seeds vmapped", "grid_bias", ["updates_per_chunk=10"], 5),
+    ("grid_bias+large_batch (64 envs x 60), 5 seeds vmapped", "grid_bias+large_batch", ["updates_per_chunk=10"], 5),
     # the PyTorch reference's measurement (SPEC section 6: 249 frames/s on this CPU): 16 envs x 60 steps,
     # GRU 256, XL base, latent embedding 25, 2 PPO epochs x 4 minibatches, 3 VAE updates per update
     ("reference-like: VariBAD + HN XL (Bias), 16 x 60, GRU 256, 1 seed", "grid_bias",

@@ -1,40 +1,46 @@
-"""Grid-World experiments (SPEC sections 3-5)."""
+"""Grid-World experiments (SPEC sections 3-5) on the reference's settings.
+
+Per member and update, as jacooba/hyper `config/gridworld/args_grid_varibad.py` (and lmzintgraf/varibad's
+config of the same name): 16 envs x 60 steps = 960 frames, 2 PPO epochs x 4 minibatches, clip 0.05,
+entropy 0.1, gamma 0.95, GAE lambda 0.95, Adam eps 1e-5, the clipped Huber value loss; VariBAD: GRU 64,
+latent 5, KL weight 1, a Bernoulli reward decoder, 3 VAE steps of 25 trials per update (VAE lr 1e-3);
+running normalisation of states, latents and rewards (the fork's setting). The metric is the reference's
+evaluation every 5 updates (the fork's `experiment_sets/all_envs.py`) on 16 fresh tasks.
+
+Deliberate deviations: one embedding width (`embed_dim` 16) for action, reward and state before the GRU,
+where the reference embeds no action and uses 8 (reward) and 32 (state); GRU 64 as the config file, where
+the fork's experiment sets override it to 256; base sizes M (standard) and XS (hypernetwork, FiLM) as the
+paper's appendix states for Grid-World, where the experiment sets use XL throughout.
+"""
 
 from __future__ import annotations
 
 from hyperjax.config import Config
 
-# VariBAD's Grid-World settings: PPO 2 epochs x 4 minibatches, clip 0.05, entropy 0.01,
-# gamma 0.95, GAE 0.95; we run more parallel envs per seed than the reference's 16 for speed.
-GRID = Config(env="grid_world", frames=4_000_000, num_envs=32, num_steps=60, ppo_epochs=2, num_minibatches=4,
-              clip_eps=0.05, entropy_coef=0.01, gamma=0.95, gae_lambda=0.95)
-
-# VariBAD's Grid-World VAE (SPEC section 4): GRU 64, latent 5, kl_weight 0.01, reward decoder, VAE Adam 1e-3,
-# 3 VAE steps of 25 trials per update, and VariBAD's PPO value loss (clipped Huber; the field's default is
-# squared error). 64 envs x 60 steps per update (the reference: 16 x 60) keeps the 2-core
-# CPU busy; 60 steps = one whole 4 x 15-step trial per env per update.
-VARIBAD_GRID = GRID.replace(encoder="varibad", gru_size=64, latent_dim=5, kl_weight=0.01, decoder="reward",
-                            num_envs=64, num_steps=60, value_loss="huber")
-_ENVS = "Grid-World, 4e6 frames, 64 envs x 60 steps"
+GRID = Config(env="grid_world", frames=4_000_000, num_envs=16, num_steps=60, ppo_epochs=2, num_minibatches=4,
+              clip_eps=0.05, entropy_coef=0.1, gamma=0.95, gae_lambda=0.95, adam_eps=1e-5, value_loss="huber",
+              eval_every=5, eval_tasks=16)
+VARIBAD_GRID = GRID.replace(encoder="varibad", gru_size=64, latent_dim=5, kl_weight=1.0, decoder="reward",
+                            vae_updates=3, vae_batch_trials=25)
+_ENVS = "Grid-World, 4e6 frames, 16 envs x 60 steps"
+_SCHEMES = [("kaiming", "naive Kaiming"), ("normc", "naive Normc"), ("orthogonal", "naive Orthogonal"),
+            ("hfi", "HFI"), ("weight", "Weight-HyperInit"), ("bias", "Bias-HyperInit")]
 
 EXPERIMENTS = {
-    # 2 PPO minibatches instead of VariBAD's 4: half the sequential GRU re-unrolls per update, which
-    # on a 2-core CPU is ~20% more env-steps/s at the same return (35.26 vs 35.45, 5 seeds, 4e6 frames);
-    # the clipped Huber value loss like every VariBAD run (35.50 ± 0.78 vs 35.26 ± 0.48 with squared error)
     "grid_rl2": GRID.replace(
-        encoder="rl2", architecture="standard", init="normc", base_size="XS", gru_size=32, num_envs=64, lr=1e-3,
-        num_minibatches=2, value_loss="huber",
-        description="RL2 (GRU 32) + standard actor-critic (XS) on Grid-World, 4e6 frames"),
+        encoder="rl2", architecture="standard", init="normc", base_size="XS", gru_size=64, lr=1e-3,
+        description=f"RL2 (GRU 64) + standard actor-critic (XS) on {_ENVS}"),
     "grid_standard": VARIBAD_GRID.replace(
         architecture="standard", init="normc", base_size="M", lr=1e-3,
         description=f"VariBAD + standard actor-critic (M, lr 1e-3) on {_ENVS}"),
     **{f"grid_{init}": VARIBAD_GRID.replace(
         architecture="hypernetwork", init=init, base_size="XS", lr=1e-4,
-        description=f"VariBAD + hypernetwork (XS, lr 1e-4), {label}, on {_ENVS}")
-       for init, label in [("kaiming", "naive Kaiming"), ("normc", "naive Normc"), ("orthogonal", "naive Orthogonal"),
-                           ("hfi", "HFI"), ("weight", "Weight-HyperInit"), ("bias", "Bias-HyperInit")]},
+        description=f"VariBAD + hypernetwork (XS, lr 1e-4), {label}, on {_ENVS}") for init, label in _SCHEMES},
     **{f"grid_film_{init}": VARIBAD_GRID.replace(
         architecture="film", init=init, base_size="XS", lr=1e-4,
         description=f"VariBAD + FiLM (XS, lr 1e-4), {label}, on {_ENVS}")
        for init, label in [("normc", "naive Normc"), ("bias", "Bias-HyperInit")]},
 }
+
+# Throughput work: 4x the envs per update (fewer updates per frame than the reference).
+LARGE_BATCH = {"num_envs": 64}

@@ -9,7 +9,7 @@ _RL2 = _GRID["grid_rl2"]
 EXPERIMENTS = {
     f"grid_rl2_{init}": _RL2.replace(
         architecture="hypernetwork", init=init, lr=1e-4,
-        description=f"RL2 (GRU 32) + hypernetwork (XS), {title}, lr 1e-4, 4e6 frames")
+        description=f"RL2 (GRU 64) + hypernetwork (XS), {title}, lr 1e-4, 4e6 frames")
     for init, title in (("bias", "Bias-HyperInit"), ("hfi", "HFI"), ("kaiming", "naive Kaiming"),
                         ("weight", "Weight-HyperInit"), ("normc", "naive Normc"))
 }

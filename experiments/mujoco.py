@@ -4,59 +4,63 @@ Names: `<env>_<method>` with env in cheetah_dir, walker, ant_dir, humanoid_dir a
 standard, kaiming, normc, orthogonal, hfi, weight, bias, film_normc, film_bias (VariBAD task
 encoder), plus `<env>_rl2_standard` and `<env>_rl2_bias`.
 
-Settings are VariBAD's per task (PPO epochs / minibatches / clip, entropy, gamma, GAE lambda,
-GRU, latent, decoder, KL weight) with the paper's changes: base size XL, learning rate 1e-4
-for hypernetworks and FiLM, 1e-3 for the standard model, GRU 256 as the paper's experiment
-sets, and the fork's budget of 7.5e7 frames. What differs from the reference: many parallel
-environments (2048 per seed, for the GPU) with a 25-step rollout per update instead of
-16 x 200-800; the recurrent state carries across rollouts, so trials of 400 steps span
-many updates. Short rollouts buy back updates: at 2048 envs a 100-step rollout gives one PPO
-update per 204,800 frames (the reference: one per 3,200), and PPO's clipped step moves the policy
-only so far per update, so per frame it learned far slower (Ant-Dir at 2e7 frames, 5 seeds, GPU:
-Standard -16.8 with 100 steps, 157 with 25; results/table1_gpu_rollout25/). RL2 keeps 100: its PPO
-backpropagates through the GRU over the rollout, so there the rollout is also the BPTT horizon.
+Settings per member are the reference's: jacooba/hyper `config/mujoco/args_<task>_varibad.py` with the
+overrides of its `experiment_sets/all_envs.py` (base size XL, GRU 256, 7.5e7 frames; Cheetah-Dir 400
+steps per update with 2 PPO epochs x 4 minibatches), the paper's learning rates (1e-4 for hypernetworks
+and FiLM, 1e-3 for the standard model). Per update: 16 processes x `policy_num_steps` frames (Ant-Dir and
+Walker 3,200, Cheetah-Dir 6,400, Humanoid-Dir 12,800), the config's PPO epochs, minibatches and clip,
+one VAE step of 10 trials (buffer 10,000 trials, ELBO over 50 drawn time steps x 50 drawn transitions),
+evaluation every 25 updates on 16 fresh tasks. Trials: one episode for Cheetah-Dir and Ant-Dir (the
+fork's `max_rollouts_per_task`), two for Walker and Humanoid-Dir (Humanoid-Dir is not in the fork:
+lmzintgraf/varibad's config).
 
-PPO keeps the reference's minibatch size in samples (its 16 x 200 = 3,200-frame batch over its
-minibatch count: `ppo_minibatch_samples`), so at 2048 envs x 25 steps an epoch takes 16x the
-reference's minibatch count and the gradient steps per frame are the reference's; a fixed minibatch
-count would cut them 16-fold (the paper's 7.5e7 frames: ~11,700 PPO steps instead of ~188,000 for
-Cheetah-Dir). On a CPU, pass e.g. SET="num_envs=128" (slow, but it runs): 128 x 25 = 3,200 frames per
-update is the smallest batch that still holds a whole reference minibatch on every task.
+Deliberate deviations: VariBAD's frames per update are laid out as more envs x 25 steps (Ant-Dir
+128 x 25 for 16 x 200): the recurrent state carries across rollouts, and GAE's (gamma lambda)^25 = 0.03
+makes the truncation immaterial; RL2 keeps the reference's 16 envs x `policy_num_steps`, its PPO's BPTT
+horizon. One embedding width (`embed_dim` 16) for action, reward and state before the GRU, where the
+reference uses 16 / 16 / 32 (Walker 32 / 32 / 32). The latent embedding is 10 wide everywhere (the fork's
+sets: 10 for Ant-Dir, 25 elsewhere). `+large_batch` (e.g. `ant_dir_bias+large_batch`) is the earlier
+throughput layout: 2048 envs x 25 steps per update with the reference's minibatch size in samples.
 """
 
 from __future__ import annotations
 
 from hyperjax.config import Config
 
-REFERENCE_BATCH = 16 * 200  # frames per PPO update in the reference (16 processes x 200 steps)
+REFERENCE_PROCESSES = 16
+ROLLOUT = 25  # VariBAD's steps per env per update here
 
 
-def reference_minibatches(n: int) -> dict:
-    """The reference's `n` PPO minibatches per 3,200 frames, as a minibatch size that holds at any batch."""
-    return dict(ppo_minibatch_samples=REFERENCE_BATCH // n)
+def per_update(policy_num_steps: int) -> dict:
+    """The reference's 16 x `policy_num_steps` frames per update as envs x 25-step rollouts."""
+    return dict(num_envs=REFERENCE_PROCESSES * policy_num_steps // ROLLOUT, num_steps=ROLLOUT)
 
 
-# The ELBO of a 400-step trial has 401 x 400 (t, j) terms; the reference's MuJoCo configs sum 50 drawn t x 50
-# drawn j per trial instead (vae_subsample_elbos / vae_subsample_decodes), and so do we. Their PPO uses the
-# clipped Huber value loss (ppo_use_huberloss), so do we. The VAE update's GRU runs 8 steps per loop iteration over
-# each 400-step trial: the same posteriors, its forward + backward in 38% less time on an H200 (bench_gru.py).
-MUJOCO = Config(frames=75_000_000, num_envs=2048, num_steps=25, base_size="XL", gru_size=256,
-                encoder="varibad", vae_buffer_trials=4096, vae_subsample_elbos=50, vae_subsample_decodes=50,
-                vae_gru_unroll=8, value_loss="huber", checkpoint_every=10)
+MUJOCO = Config(frames=75_000_000, base_size="XL", gru_size=256, encoder="varibad", vae_updates=1,
+                vae_batch_trials=10, vae_buffer_trials=10_000, vae_subsample_elbos=50, vae_subsample_decodes=50,
+                vae_gru_unroll=8, value_loss="huber", adam_eps=1e-8, eval_every=25, eval_tasks=16,
+                checkpoint_every=10, **per_update(200))
 
 TASKS = {
-    "cheetah_dir": MUJOCO.replace(env="cheetah_dir", ppo_epochs=2, **reference_minibatches(4), clip_eps=0.1,
-                                  entropy_coef=0.01, gamma=0.97, gae_lambda=0.9, latent_dim=5, decoder="reward",
-                                  kl_weight=0.1),
-    "walker": MUJOCO.replace(env="walker_params", ppo_epochs=2, **reference_minibatches(2), clip_eps=0.05,
-                             entropy_coef=0.01, gamma=0.97, gae_lambda=0.9, latent_dim=10, decoder="state",
-                             kl_weight=1.0),
-    "ant_dir": MUJOCO.replace(env="ant_dir", ppo_epochs=2, **reference_minibatches(1), clip_eps=0.1, entropy_coef=0.01,
-                              gamma=0.97, gae_lambda=0.9, latent_dim=5, decoder="reward", kl_weight=0.1),
-    "humanoid_dir": MUJOCO.replace(env="humanoid_dir", frames=100_000_000, ppo_epochs=4, **reference_minibatches(2),
-                                   clip_eps=0.1, entropy_coef=0.001, gamma=0.99, gae_lambda=0.9, latent_dim=10,
-                                   decoder="reward", kl_weight=0.1),
+    "cheetah_dir": MUJOCO.replace(env="cheetah_dir", episodes_per_trial=1, **per_update(400), ppo_epochs=2,
+                                  num_minibatches=4, clip_eps=0.1, entropy_coef=0.01, gamma=0.97, gae_lambda=0.9,
+                                  latent_dim=5, decoder="reward", kl_weight=0.1),
+    "walker": MUJOCO.replace(env="walker_params", episodes_per_trial=2, **per_update(200), ppo_epochs=2,
+                             num_minibatches=2, clip_eps=0.05, entropy_coef=0.01, gamma=0.97, gae_lambda=0.9,
+                             latent_dim=10, decoder="state", kl_weight=1.0),
+    "ant_dir": MUJOCO.replace(env="ant_dir", episodes_per_trial=1, **per_update(200), ppo_epochs=2,
+                              num_minibatches=1, clip_eps=0.1, entropy_coef=0.01, gamma=0.97, gae_lambda=0.9,
+                              latent_dim=5, decoder="reward", kl_weight=0.1),
+    "humanoid_dir": MUJOCO.replace(env="humanoid_dir", episodes_per_trial=2, frames=100_000_000, **per_update(800),
+                                   ppo_epochs=4, num_minibatches=2, clip_eps=0.1, entropy_coef=0.001, gamma=0.99,
+                                   gae_lambda=0.9, latent_dim=10, decoder="reward", kl_weight=0.1),
 }
+POLICY_NUM_STEPS = {"cheetah_dir": 400, "walker": 200, "ant_dir": 200, "humanoid_dir": 800}
+
+# Throughput work: the earlier layout, 2048 envs x 25 steps per update, PPO minibatches of the reference's size
+# in samples, 3 VAE steps of 25 trials per update
+LARGE_BATCH = {"num_envs": 2048, "num_steps": ROLLOUT, "vae_updates": 3, "vae_batch_trials": 25,
+               "vae_buffer_trials": 4096}
 
 METHODS = {
     "standard": dict(architecture="standard", init="normc", lr=1e-3),
@@ -82,5 +86,6 @@ for task, base in TASKS.items():
             **settings, description=f"{TITLES[task]}: VariBAD + {NAMES[method]} (XL), {base.frames:.2g} frames")
     for method in ("standard", "bias"):
         EXPERIMENTS[f"{task}_rl2_{method}"] = base.replace(
-            **METHODS[method], encoder="rl2", gru_size=128, num_steps=100,
+            **METHODS[method], encoder="rl2", gru_size=128, num_envs=REFERENCE_PROCESSES,
+            num_steps=POLICY_NUM_STEPS[task],
             description=f"{TITLES[task]}: RL2 (GRU 128) + {NAMES[method]} (XL), {base.frames:.2g} frames")

@@ -32,19 +32,42 @@ def test_table1_rows_exist_for_every_column():
         assert registry[f"{env}_standard"].base_size == "XL"
 
 
-def test_mujoco_ppo_keeps_the_reference_minibatch_size_at_any_batch():
-    """The reference: 16 x 200 frames per update in 4 / 2 / 1 / 2 minibatches (cheetah / walker / ant /
-    humanoid). Ours keeps that minibatch size in samples at any num_envs, so gradient steps per frame match."""
+def test_every_experiment_updates_once_per_the_references_frames_per_update():
+    """Per member and update: the reference's 16 processes x policy_num_steps frames, its PPO epochs and
+    minibatches, VAE steps and trials per VAE batch, evaluation interval and episodes per trial
+    (jacooba/hyper config/ and experiment_sets/all_envs.py)."""
+    reference = {  # policy_num_steps, epochs, minibatches, VAE steps, VAE trials, eval interval, episodes
+        "grid": (60, 2, 4, 3, 25, 5, 4), "cheetah_dir": (400, 2, 4, 1, 10, 25, 1), "walker": (200, 2, 2, 1, 10, 25, 2),
+        "ant_dir": (200, 2, 1, 1, 10, 25, 1), "humanoid_dir": (800, 4, 2, 1, 10, 25, 2)}
+    for env, (steps, epochs, minibatches, vae_steps, vae_trials, eval_every, episodes) in reference.items():
+        for method in ("standard", "bias", "rl2_bias" if env != "grid" else "rl2"):
+            name = f"{env}_{method}"
+            c = experiments.get(name if name in experiments.registry() else "grid_rl2")
+            assert c.steps_per_update == 16 * steps, name
+            assert (c.ppo_epochs, c.minibatches, c.eval_every, c.eval_tasks) == (epochs, minibatches, eval_every, 16)
+            assert (c.episodes_per_trial or 4) == episodes, name
+            if c.encoder == "varibad":
+                assert (c.vae_updates, c.vae_batch_trials) == (vae_steps, vae_trials), name
+    grid = experiments.get("grid_bias")
+    assert (grid.entropy_coef, grid.kl_weight, grid.adam_eps) == (0.1, 1.0, 1e-5)
+
+
+def test_large_batch_preset_keeps_the_reference_minibatch_size_in_samples():
     import pytest
 
     from hyperjax.config import ConfigError, apply_overrides
 
-    reference = {"cheetah_dir": 4, "walker": 2, "ant_dir": 1, "humanoid_dir": 2}
-    for task, n in reference.items():
-        for envs in (128, 2048, 16384):
-            c = apply_overrides(experiments.get(f"{task}_bias"), [f"num_envs={envs}"])
-            assert c.num_envs // c.minibatches * c.num_steps == 3200 // n  # samples per gradient step
-            assert c.minibatches / c.steps_per_update == pytest.approx(n / 3200)  # gradient steps per frame
-    # 100 envs x 25 steps / 800 samples = 3 minibatches, which cannot split 100 envs evenly
+    for task in ("cheetah_dir", "walker", "ant_dir", "humanoid_dir"):
+        faithful = experiments.get(f"{task}_bias")
+        large = experiments.get(f"{task}_bias+large_batch")
+        assert large.num_envs == 2048 and large.steps_per_update > faithful.steps_per_update
+        per_step = lambda c: c.num_envs // c.minibatches * c.num_steps  # samples per gradient step
+        per_frame = lambda c: c.minibatches / c.steps_per_update  # gradient steps per frame
+        assert per_step(large) == per_step(faithful)
+        assert per_frame(large) == pytest.approx(per_frame(faithful))
+    assert experiments.get("grid_bias+large_batch").num_envs == 64
+    # 200 envs x 25 steps / 1,600 samples = 3 minibatches, which cannot split 200 envs evenly
     with pytest.raises(ConfigError, match="ppo_minibatch_samples"):
-        apply_overrides(experiments.get("cheetah_dir_bias"), ["num_envs=100"])
+        apply_overrides(experiments.get("cheetah_dir_bias+large_batch"), ["num_envs=200"])
+    with pytest.raises(ConfigError, match="unknown preset"):
+        experiments.get("ant_dir_bias+huge")

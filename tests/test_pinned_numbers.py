@@ -52,7 +52,7 @@ def learned_parameters(state) -> list:
 
 def digest(name: str) -> list[str]:
     experiment, overrides = CASES[name]
-    config = apply_overrides(experiments.get(experiment), overrides)
+    config = apply_overrides(experiments.get(experiment), [*overrides, "eval_every=0"])  # evaluation trains nothing
     state, _ = jax.jit(make_train(config).train)(jax.random.PRNGKey(0))
     return sorted(hashlib.sha256(np.asarray(x).tobytes()).hexdigest()[:16] for x in learned_parameters(state))
 

@@ -76,8 +76,8 @@ def test_vmapped_seeds_match_separate_runs():
 def test_nan_in_the_first_chunk_says_no_checkpoint_was_written(tmp_path, monkeypatch):
     original = Trainer.run_chunk
 
-    def poisoned(self, state):
-        state, metrics = original(self, state)
+    def poisoned(self, state, chunk=0):
+        state, metrics = original(self, state, chunk)
         return state, dict(metrics, value_loss=jnp.float32(jnp.nan))
 
     monkeypatch.setattr(Trainer, "run_chunk", poisoned)
@@ -88,8 +88,8 @@ def test_nan_in_the_first_chunk_says_no_checkpoint_was_written(tmp_path, monkeyp
 def test_planted_nan_stops_run_and_previous_checkpoint_restores(tmp_path, monkeypatch):
     original = Trainer.run_chunk
 
-    def poisoned(self, state):
-        state, metrics = original(self, state)
+    def poisoned(self, state, chunk=0):
+        state, metrics = original(self, state, chunk)
         metrics["value_loss"] = jnp.where(state.update > 3 * self.config.chunk_updates, jnp.nan,
                                           metrics["value_loss"])
         return state, metrics
@@ -118,8 +118,8 @@ def test_a_diverged_seed_is_recorded_and_the_others_train_on(tmp_path, monkeypat
         state, chunk_fn = original(*args, **kwargs)
         calls = []
 
-        def poisoned(s):
-            s, m = chunk_fn(s)
+        def poisoned(s, index):
+            s, m = chunk_fn(s, index)
             calls.append(1)
             if len(calls) > 2:
                 m = dict(m, value_loss=m["value_loss"].at[1].set(jnp.nan))

@@ -84,7 +84,7 @@ def _run_config(path: Path) -> tuple[str, Config, Members]:
         raise AnalysisError(str(e)) from None
     try:
         config = from_dict(saved).validate()
-        members = Members(int(saved["seeds"]), tuple(float(x) for x in saved["lrs"]))
+        members = Members(int(saved["seeds"]), tuple(float(x) for x in saved["lrs"]), tuple(saved.get("inits") or ()))
     except (ConfigError, KeyError, TypeError, ValueError) as e:
         raise AnalysisError(f"{path / 'config.json'} is not a run config this hyperjax can use: "
                             f"{_one_line(e)}") from None

@@ -34,6 +34,13 @@ def _lr_list(text: str) -> list[float]:
     return lrs
 
 
+def _name_list(text: str) -> list[str]:
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return names
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hyperjax", description="Hypernetworks in meta-RL: train and analyse.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -48,6 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override config fields, e.g. --set lr=3e-4 num_envs=64")
     run.add_argument("--lrs", type=_lr_list, default=None, metavar="LR,LR,...",
                      help="learning rates to sweep (vmapped, crossed with seeds), e.g. 3e-3,1e-3,3e-4")
+    run.add_argument("--inits", type=_name_list, default=None, metavar="SCHEME,SCHEME,...",
+                     help="initialisation schemes that share the architecture's parameter layout, trained together "
+                          "(crossed with seeds and --lrs), e.g. kaiming,normc,orthogonal,hfi,weight,bias")
     run.add_argument("--resume", action="store_true", help="continue the run in --out from its latest checkpoint")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.add_argument("--devices", type=_positive_int, default=None,
@@ -84,9 +94,14 @@ def main(argv: list[str] | None = None) -> int:
         overrides = list(args.overrides)
         if args.frames is not None:
             overrides.append(f"frames={args.frames}")
-        if args.resume and (overrides or args.lrs or args.seeds != 1):
-            raise ConfigError("--resume continues a run with its saved config; drop --set/--frames/--seeds/--lrs")
+        if args.resume and (overrides or args.lrs or args.inits or args.seeds != 1):
+            raise ConfigError("--resume continues a run with its saved config; drop --set/--frames/--seeds/--lrs/"
+                              "--inits")
         config = apply_overrides(config, overrides)
+        if args.inits:
+            from hyperjax.train import check_inits
+
+            check_inits(config, tuple(args.inits))
     except ConfigError as e:
         print(f"hyperjax: error: {e}", file=sys.stderr)
         return 2
@@ -96,7 +111,7 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or Path("runs") / args.experiment
     try:
         summary = run(args.experiment, config, args.seeds, out, lrs=args.lrs, resume=args.resume,
-                      progress=not args.quiet, devices=args.devices)
+                      progress=not args.quiet, devices=args.devices, inits=args.inits)
     except (RunError, ConfigError) as e:
         print(f"hyperjax: error: {e}", file=sys.stderr)
         return 2
@@ -104,8 +119,13 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hyperjax: {e}", file=sys.stderr)
         return 130
     lr_note = f" (best lr {summary['best_lr']:g})" if len(summary["lrs"]) > 1 else ""
-    result = (f"return {summary['return_mean']:.2f} ± {summary['return_se']:.2f}{lr_note}"
-              if math.isfinite(summary["return_mean"]) else "no return: no member finished a trial")
+    if "per_init" in summary:
+        result = "return " + ", ".join(f"{init} {c['return_mean']:.2f} ± {c['return_se']:.2f}"
+                                       for init, c in summary["per_init"].items())
+    elif math.isfinite(summary["return_mean"]):
+        result = f"return {summary['return_mean']:.2f} ± {summary['return_se']:.2f}{lr_note}"
+    else:
+        result = "no return: no member finished a trial"
     print(f"{args.experiment}: {result} over {summary['seeds']} seed(s) after {summary['frames']:,} frames; "
           f"{summary['env_steps_per_second']:,.0f} env-steps/s, compile {summary['compile_seconds']:.1f} s, "
           f"wall {summary['wall_seconds']:.0f} s -> {out}/")

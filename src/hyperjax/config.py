@@ -1,10 +1,12 @@
 """One frozen dataclass describes an experiment; `--set key=value` overrides its fields.
 
-Defaults are VariBAD's Grid-World settings (SPEC section 4); experiments in `experiments/`
-override what differs. Every field is a plain value, so a config round-trips through JSON.
+Every field is declared with its type, group, default, valid range or choices and a one-line help text
+(`F(...)`): the declaration is the parse table (`parse_value`), the validation (`Config.validate`, which
+rejects NaN, infinities and out-of-range values) and the documentation (`describe`, `hyperjax config`).
+Keys may be flat (`lr`) or dotted with their group (`ppo.lr`). Defaults are a small Grid-World setting;
+`experiments/` holds the reference's settings per task. Every field is a plain value, so a config
+round-trips through JSON; `from_dict` refuses keys it does not know.
 """
-
-from __future__ import annotations
 
 import dataclasses
 import json
@@ -20,78 +22,97 @@ SCHEMES = {
     "film": ("normc", "bias"),
 }
 BASE_SIZE_NAMES = ("XS", "S", "M", "L", "XL", "XXL")
+GROUPS = ("env", "run", "eval", "encoder", "policy", "ppo")
+RUN_DIR_KEYS = ("experiment", "seeds", "lrs", "inits")  # what a run's config.json holds besides the fields
 
 
 class ConfigError(ValueError):
     """A config value or override that cannot be used; the message names the field."""
 
 
+def F(default, group: str, help: str, *, lo=None, hi=None, lo_open: bool = False, choices=None, compare=True):
+    """A config field: `lo <= value <= hi` (`lo < value` with `lo_open`), or one of `choices`."""
+    return field(default=default, compare=compare,
+                 metadata={"group": group, "help": help, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices})
+
+
 @dataclass(frozen=True)
 class Config:
     # --- task ---
-    env: str = "grid_world"
-    episodes_per_trial: int = 0  # 0: the task's paper default (Grid-World 4, MuJoCo 2)
+    env: str = F("grid_world", "env", "task distribution (hyperjax_envs.names())")
+    episodes_per_trial: int = F(0, "env", "episodes per trial; 0: the task's paper default", lo=0, hi=1000)
 
     # --- budget and batch ---
-    frames: int = 2_000_000  # environment steps per seed
-    num_envs: int = 16  # parallel environments per seed
-    num_steps: int = 60  # rollout length per update (per env)
-    updates_per_chunk: int = 0  # 0: choose so that about 100 chunks are logged
-    seed: int = 0
+    frames: int = F(2_000_000, "run", "environment steps per member", lo=1, hi=10**13)
+    num_envs: int = F(16, "ppo", "parallel environments per member", lo=1, hi=2**24)
+    num_steps: int = F(60, "ppo", "rollout length per update (per env)", lo=1, hi=10**6)
+    updates_per_chunk: int = F(0, "run", "updates per logged chunk; 0: about 100 chunks in a run", lo=0)
+    seed: int = F(0, "run", "base seed (member s uses the s-th key split from it)", lo=0, hi=2**31 - 1)
 
     # --- task encoder ---
-    encoder: str = "rl2"
-    gru_size: int = 128
-    latent_dim: int = 5  # VariBAD latent m
-    embed_dim: int = 16  # embedding width of action / reward / state before the GRU
-    # VariBAD
-    vae_lr: float = 1e-3
-    kl_weight: float = 0.01
-    decoder: str = "reward"  # reward | state
-    reward_likelihood: str = "auto"  # auto | bernoulli | gaussian; auto: Bernoulli (Grid-World), Gaussian (MuJoCo)
-    vae_updates: int = 3  # VAE gradient steps per policy update
-    vae_buffer_trials: int = 1000  # complete trials kept on the device, at least (each env its latest ceil(N/E))
-    vae_batch_trials: int = 25
-    vae_subsample_elbos: int = 0  # 0: the ELBO at every t of the trial; else this many t per trial
-    vae_subsample_decodes: int = 0  # 0: decode every transition of the trial; else this many per ELBO term
-    vae_gru_unroll: int = 1  # GRU steps per loop iteration of the VAE update's scan over a trial (same result)
+    encoder: str = F("rl2", "encoder", "task encoder", choices=ENCODERS)
+    gru_size: int = F(128, "encoder", "GRU hidden size", lo=1, hi=65536)
+    latent_dim: int = F(5, "encoder", "VariBAD latent m's dimension", lo=1, hi=4096)
+    embed_dim: int = F(16, "encoder", "embedding width of action / reward / state before the GRU", lo=1, hi=65536)
+    vae_lr: float = F(1e-3, "encoder", "VAE Adam learning rate", lo=0.0, hi=1.0, lo_open=True)
+    kl_weight: float = F(0.01, "encoder", "weight of the ELBO's KL terms", lo=0.0, hi=1e6)
+    decoder: str = F("reward", "encoder", "what the VAE decodes", choices=("reward", "state"))
+    reward_likelihood: str = F("auto", "encoder", "reward decoder; auto: Bernoulli (discrete tasks), Gaussian",
+                               choices=("auto", "bernoulli", "gaussian"))
+    vae_updates: int = F(3, "encoder", "VAE gradient steps per policy update", lo=0, hi=10**4)
+    vae_buffer_trials: int = F(1000, "encoder", "complete trials kept for the VAE, at least", lo=1, hi=10**8)
+    vae_batch_trials: int = F(25, "encoder", "trials per VAE step", lo=1, hi=10**6)
+    vae_subsample_elbos: int = F(0, "encoder", "0: the ELBO at every t of a trial; else this many t", lo=0)
+    vae_subsample_decodes: int = F(0, "encoder", "0: decode every transition; else this many per ELBO term", lo=0)
+    vae_gru_unroll: int = F(1, "encoder", "GRU steps per loop iteration of the VAE's scan (same result)", lo=1,
+                            hi=4096)
+    normalise_latent: bool = F(True, "encoder", "running normalisation of VariBAD's latent for the policy")
 
     # --- policy ---
-    architecture: str = "standard"
-    init: str = "normc"  # see SCHEMES
-    base_size: str = "M"
-    latent_embedding_dim: int = 10  # latent encoder width (hypernetwork input)
-    hyper_hidden: int = 0  # 0: linear hypernetwork; else one hidden layer of this width
-    fused: bool = True  # fused hypernetwork apply (no per-sample weights)
-    hidden_gain: float = 5.0 / 3.0  # normc gain of hidden base layers (tanh)
-    actor_head_gain: float = 0.0  # 0: 0.01 for categorical, 1.0 for Gaussian (VariBAD)
-    hyper_head_gain: float = math.sqrt(2.0)  # gain of f's output layers under HyperInit
-    init_log_std: float = 0.0
+    architecture: str = F("standard", "policy", "policy architecture", choices=ARCHITECTURES)
+    init: str = F("normc", "policy", "initialisation scheme (depends on the architecture: SCHEMES)")
+    base_size: str = F("M", "policy", "base network widths (networks/base.py BASE_SIZES)", choices=BASE_SIZE_NAMES)
+    latent_embedding_dim: int = F(10, "policy", "latent encoder width (the hypernetwork's input)", lo=1, hi=65536)
+    hyper_hidden: int = F(0, "policy", "0: linear hypernetwork; else one hidden layer of this width", lo=0,
+                          hi=65536)
+    fused: bool = F(True, "policy", "fused hypernetwork apply (no per-sample weights)")
+    hidden_gain: float = F(5.0 / 3.0, "policy", "normc gain of hidden base layers (tanh)", lo=0.0, hi=100.0,
+                           lo_open=True)
+    actor_head_gain: float = F(0.0, "policy", "0: 0.01 for categorical, 1.0 for Gaussian policies", lo=0.0,
+                               hi=100.0)
+    hyper_head_gain: float = F(math.sqrt(2.0), "policy", "gain of f's output layers under HyperInit", lo=0.0,
+                               hi=100.0, lo_open=True)
+    init_log_std: float = F(0.0, "policy", "initial log-std of a Gaussian policy", lo=-20.0, hi=20.0)
 
     # --- PPO ---
-    lr: float = 1e-3
-    ppo_epochs: int = 2
-    num_minibatches: int = 4  # per epoch, each a slice of the envs (whole rollouts, time order kept)
-    ppo_minibatch_samples: int = 0  # > 0: instead, minibatches of this many (t, env) samples whatever num_envs
-    # is (one minibatch if the batch is smaller; `minibatches` is the count): the reference's PPO rate at any batch
-    ppo_pass_samples: int = 65536  # most (t, env) samples per forward/backward pass: a larger minibatch
-    # accumulates its gradient over equal env slices (`accumulation_passes`); same gradient, bounded memory
-    clip_eps: float = 0.05
-    value_coef: float = 0.5
-    value_loss: str = "mse"  # mse | huber (smooth L1, delta 1: VariBAD's default; both clipped)
-    entropy_coef: float = 0.01
-    gamma: float = 0.95
-    gae_lambda: float = 0.95
-    max_grad_norm: float = 0.5
-    adam_eps: float = 1e-8
-    normalise_obs: bool = True
-    normalise_rewards: bool = True
-    normalise_latent: bool = True
+    lr: float = F(1e-3, "ppo", "policy learning rate (init's default; --lrs sweeps it)", lo=0.0, hi=1.0,
+                  lo_open=True)
+    ppo_epochs: int = F(2, "ppo", "PPO epochs per update", lo=1, hi=10**4)
+    num_minibatches: int = F(4, "ppo", "minibatches per epoch, each a slice of the envs", lo=1)
+    ppo_minibatch_samples: int = F(0, "ppo", "> 0: minibatches of this many samples instead, at any num_envs",
+                                   lo=0)
+    ppo_pass_samples: int = F(65536, "ppo", "most samples per forward/backward pass (gradient accumulation)", lo=1)
+    clip_eps: float = F(0.05, "ppo", "PPO clip range (ratio and value)", lo=0.0, hi=1.0, lo_open=True)
+    value_coef: float = F(0.5, "ppo", "value loss coefficient", lo=0.0, hi=1e6)
+    value_loss: str = F("mse", "ppo", "value loss (both clipped); huber: smooth L1, VariBAD's",
+                        choices=("mse", "huber"))
+    entropy_coef: float = F(0.01, "ppo", "entropy bonus coefficient", lo=0.0, hi=1e6)
+    gamma: float = F(0.95, "ppo", "discount", lo=0.0, hi=1.0, lo_open=True)
+    gae_lambda: float = F(0.95, "ppo", "GAE lambda", lo=0.0, hi=1.0)
+    max_grad_norm: float = F(0.5, "ppo", "global gradient-norm clip", lo=0.0, hi=1e6, lo_open=True)
+    adam_eps: float = F(1e-8, "ppo", "Adam epsilon", lo=0.0, hi=1.0, lo_open=True)
+    normalise_obs: bool = F(True, "ppo", "running normalisation of states for the policy")
+    normalise_rewards: bool = F(True, "ppo", "scale rewards by the running std of the discounted return")
+
+    # --- evaluation (the paper's metric) ---
+    eval_every: int = F(0, "eval", "updates between evaluations on fresh tasks; 0: none", lo=0)
+    eval_tasks: int = F(16, "eval", "fresh tasks (one whole trial each) per evaluation and member", lo=1, hi=2**20)
 
     # --- host loop ---
-    checkpoint_every: int = 10  # chunks between checkpoints ...
-    checkpoint_min_seconds: float = 30.0  # ... but at most one per this many seconds (the last one always)
-    description: str = field(default="", compare=False)
+    checkpoint_every: int = F(10, "run", "chunks between checkpoints ...", lo=1)
+    checkpoint_min_seconds: float = F(30.0, "run", "... but at most one per this many seconds (and the last)",
+                                      lo=0.0, hi=1e9)
+    description: str = F("", "run", "one line shown by `hyperjax list`", compare=False)
 
     # derived -------------------------------------------------------------------------
     @property
@@ -139,46 +160,23 @@ class Config:
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
-    def replace(self, **kw) -> Config:
+    def replace(self, **kw) -> "Config":
         return dataclasses.replace(self, **kw).validate()
 
-    def validate(self) -> Config:
+    def validate(self) -> "Config":
+        """Every field against its declaration, then the checks across fields; ConfigError naming the field."""
+
         def bad(name, msg):
             raise ConfigError(f"invalid value for {name}={getattr(self, name)!r}: {msg}")
 
-        for name in ("frames", "num_envs", "num_steps", "gru_size", "latent_dim", "ppo_epochs",
-                     "num_minibatches", "latent_embedding_dim", "embed_dim", "checkpoint_every", "ppo_pass_samples",
-                     "vae_gru_unroll"):
-            if getattr(self, name) <= 0:
-                bad(name, "must be positive")
-        if self.checkpoint_min_seconds < 0:
-            bad("checkpoint_min_seconds", "must be 0 or more")
-        for name in ("lr", "vae_lr", "max_grad_norm", "adam_eps"):
-            if not getattr(self, name) > 0:
-                bad(name, "must be positive")
-        for name in ("vae_subsample_elbos", "vae_subsample_decodes"):
-            if getattr(self, name) < 0:
-                bad(name, "must be 0 (all) or a positive count")
-        if self.hyper_hidden < 0:
-            bad("hyper_hidden", "must be 0 (linear) or a positive width")
-        if not 0 < self.gamma <= 1:
-            bad("gamma", "must lie in (0, 1]")
-        if not 0 <= self.gae_lambda <= 1:
-            bad("gae_lambda", "must lie in [0, 1]")
-        if self.encoder not in ENCODERS:
-            bad("encoder", f"choose one of {', '.join(ENCODERS)}")
-        if self.architecture not in ARCHITECTURES:
-            bad("architecture", f"choose one of {', '.join(ARCHITECTURES)}")
+        for f in fields(self):
+            check_field(f, getattr(self, f.name), bad)
+        from hyperjax_envs.registry import names
+
+        if ":" not in self.env and self.env not in names():  # "module:Factory" is resolved when made
+            bad("env", f"unknown environment; valid: {', '.join(names())}")
         if self.init not in SCHEMES[self.architecture]:
             bad("init", f"{self.architecture} supports {', '.join(SCHEMES[self.architecture])}")
-        if self.base_size not in BASE_SIZE_NAMES:
-            bad("base_size", f"choose one of {', '.join(BASE_SIZE_NAMES)}")
-        if self.value_loss not in ("mse", "huber"):
-            bad("value_loss", "choose mse or huber")
-        if self.decoder not in ("reward", "state"):
-            bad("decoder", "choose reward or state")
-        if self.ppo_minibatch_samples < 0:
-            bad("ppo_minibatch_samples", "must be 0 (use num_minibatches) or a positive count")
         if self.ppo_minibatch_samples > 0 and self.num_envs % self.minibatches:
             bad("ppo_minibatch_samples", f"makes {self.minibatches} minibatches, which must divide num_envs="
                 f"{self.num_envs} (minibatches are slices of whole env rollouts)")
@@ -189,31 +187,66 @@ class Config:
         return self
 
 
-FIELD_TYPES = {f.name: f.type for f in fields(Config)}
+def check_field(f: dataclasses.Field, value, bad) -> None:
+    """`value` against field `f`'s declared type, range and choices (`bad(name, message)` raises)."""
+    m, kind = f.metadata, f.type
+    if kind is bool:
+        if not isinstance(value, bool):
+            bad(f.name, "must be true or false")
+        return
+    if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
+        bad(f.name, "must be an integer")
+    if kind is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            bad(f.name, "must be a number")
+        if not math.isfinite(value):
+            bad(f.name, "must be finite")
+    if kind is str and not isinstance(value, str):
+        bad(f.name, "must be a string")
+    if m.get("choices") and value not in m["choices"]:
+        bad(f.name, f"choose one of {', '.join(m['choices'])}")
+    lo, hi = m.get("lo"), m.get("hi")
+    if lo is not None and (value <= lo if m.get("lo_open") else value < lo):
+        bad(f.name, f"must be {'above' if m.get('lo_open') else 'at least'} {lo:g}")
+    if hi is not None and value > hi:
+        bad(f.name, f"must be at most {hi:g}")
 
 
-def parse_value(name: str, text: str) -> Any:
-    """Parse `text` for field `name` with the field's type; raises ConfigError naming the field."""
-    if name not in FIELD_TYPES:
-        raise ConfigError(f"unknown config key {name!r}; valid keys: {', '.join(sorted(FIELD_TYPES))}")
-    kind = FIELD_TYPES[name]
+FIELDS = {f.name: f for f in fields(Config)}
+DOTTED = {f"{f.metadata['group']}.{f.name}": f.name for f in fields(Config)}
+
+
+def field_name(key: str) -> str:
+    """The field a flat (`lr`) or dotted (`ppo.lr`) key names; ConfigError for an unknown key."""
+    if key in FIELDS:
+        return key
+    if key in DOTTED:
+        return DOTTED[key]
+    raise ConfigError(f"unknown config key {key!r}; valid keys: {', '.join(sorted(FIELDS))} "
+                      f"(or dotted with their group, e.g. ppo.lr; `hyperjax config` lists them)")
+
+
+def parse_value(key: str, text: str) -> Any:
+    """Parse `text` for the field `key` names with the field's type; raises ConfigError naming the field."""
+    name = field_name(key)
+    kind = FIELDS[name].type
     try:
-        if kind == "bool":
+        if kind is bool:
             if text.lower() in ("1", "true", "yes", "on"):
                 return True
             if text.lower() in ("0", "false", "no", "off"):
                 return False
             raise ValueError
-        if kind == "int":
+        if kind is int:
             value = float(text)  # accept 4e6
-            if value != int(value):
+            if not math.isfinite(value) or value != int(value):
                 raise ValueError
             return int(value)
-        if kind == "float":
+        if kind is float:
             return float(text)
         return text
-    except ValueError:
-        expected = {"int": "an integer", "float": "a number", "bool": "true or false"}.get(kind, kind)
+    except (ValueError, OverflowError):
+        expected = {int: "an integer", float: "a number", bool: "true or false"}.get(kind, str(kind))
         raise ConfigError(f"invalid value for {name}: {text!r} is not {expected}") from None
 
 
@@ -224,10 +257,23 @@ def apply_overrides(config: Config, overrides: list[str]) -> Config:
         if "=" not in item:
             raise ConfigError(f"--set expects key=value, got {item!r}")
         key, text = item.split("=", 1)
-        values[key.strip()] = parse_value(key.strip(), text.strip())
+        values[field_name(key.strip())] = parse_value(key.strip(), text.strip())
     return dataclasses.replace(config, **values).validate()
 
 
 def from_dict(d: dict[str, Any]) -> Config:
-    known = {k: v for k, v in d.items() if k in FIELD_TYPES}
-    return Config(**known)
+    """The config of a dict of fields (flat or dotted keys, e.g. a run's config.json, whose run-directory keys
+    `RUN_DIR_KEYS` are skipped); ConfigError for an unknown key or a bad value."""
+    values = {field_name(k): v for k, v in d.items() if k not in RUN_DIR_KEYS}
+    try:
+        return Config(**values).validate()
+    except TypeError as e:
+        raise ConfigError(str(e)) from None
+
+
+def describe(config: Config | None = None) -> list[dict]:
+    """Every field: name, dotted key, type, value (of `config`, default the defaults), default and help."""
+    config = config or Config()
+    return [{"name": f.name, "key": f"{f.metadata['group']}.{f.name}", "type": f.type.__name__,
+             "value": getattr(config, f.name), "default": f.default, "help": f.metadata["help"]}
+            for f in fields(Config)]

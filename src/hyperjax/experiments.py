@@ -1,4 +1,4 @@
-"""Look up named experiments (defined in the repo's `experiments/` folder)."""
+"""Look up named experiments (defined in the repo's `experiments/` folder), optionally with a preset."""
 
 from __future__ import annotations
 
@@ -11,6 +11,12 @@ def registry() -> dict[str, Config]:
     return EXPERIMENTS
 
 
+def presets() -> dict:
+    from hyperjax_experiments import PRESETS
+
+    return PRESETS
+
+
 def default_name() -> str:
     from hyperjax_experiments import DEFAULT
 
@@ -18,7 +24,13 @@ def default_name() -> str:
 
 
 def get(name: str) -> Config:
+    """The experiment `name`, or `experiment+preset`."""
+    base, _, preset = name.partition("+")
     experiments = registry()
-    if name not in experiments:
-        raise ConfigError(f"unknown experiment {name!r}; valid experiments: {', '.join(sorted(experiments))}")
-    return experiments[name]
+    if base not in experiments:
+        raise ConfigError(f"unknown experiment {base!r}; valid experiments: {', '.join(sorted(experiments))}")
+    if not preset:
+        return experiments[base]
+    if preset not in presets():
+        raise ConfigError(f"unknown preset {preset!r} in {name!r}; valid presets: {', '.join(sorted(presets()))}")
+    return presets()[preset](experiments[base])

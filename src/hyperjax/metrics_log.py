@@ -50,11 +50,13 @@ class MetricsLog:
     one per learning rate of a sweep) adds the mean over each group's members as columns `<loss>_<name>`."""
 
     def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
-                 groups: dict[str, slice | list[int]] | None = None):
+                 groups: dict[str, slice | list[int]] | None = None, evaluation: bool = False):
         self.groups = groups or {}
         self.loss_columns = list(METRIC_KEYS) + [f"{k}_{g}" for g in self.groups for k in METRIC_KEYS]
+        self.eval_columns = (["eval_return_mean", "eval_return_se"] + [f"eval_return_{x}" for x in labels]
+                             if evaluation else [])
         self.columns = (["chunk", "frames", "return_mean", "return_se"] + [f"return_{x}" for x in labels]
-                        + self.loss_columns + ["trials", "env_steps_per_second", "train_seconds"])
+                        + self.eval_columns + self.loss_columns + ["trials", "env_steps_per_second", "train_seconds"])
         path = Path(out) / "metrics.csv"
         rows = []
         if keep_chunks and path.exists():
@@ -76,20 +78,30 @@ class MetricsLog:
         self.labels = labels
 
     def write(self, *, chunk: int, frames: int, returns: np.ndarray, metrics: dict, sps: float,
-              train_seconds: float) -> float:
-        """Log one chunk; returns its mean return over members (NaN if no member finished a trial)."""
+              train_seconds: float, eval_returns: np.ndarray | None = None) -> float:
+        """Log one chunk; returns its mean evaluation return over members where the log has evaluation
+        columns, else its mean training return (NaN if there is none this chunk)."""
         mean, se = (float(x[0]) for x in curve_mean_se(returns[None]))
+        evaluation = []
+        if self.eval_columns:
+            eval_mean, eval_se = (float(x[0]) for x in curve_mean_se(eval_returns[None]))
+            evaluation = [f"{eval_mean:.6g}", f"{eval_se:.6g}", *(f"{r:.6g}" for r in eval_returns)]
         # over the members whose losses are finite: a diverged member must not turn every later row into NaN
         losses = {k: mean_se(metrics[k])[0] for k in METRIC_KEYS}
         losses.update({f"{k}_{g}": mean_se(np.asarray(metrics[k])[idx])[0]
                        for g, idx in self.groups.items() for k in METRIC_KEYS})
-        self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
+        self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns), *evaluation,
                             *(f"{losses[c]:.6g}" for c in self.loss_columns), int(np.sum(metrics["trials"])),
                             f"{sps:.1f}", f"{train_seconds:.3f}"])
         self._file.flush()
         if self._tb is not None:  # a chunk in which no trial finished has no return: no point, rather than NaN
             if math.isfinite(mean):
                 self._tb.add_scalar("return/mean", mean, frames)
+            if self.eval_columns and math.isfinite(eval_mean):
+                self._tb.add_scalar("eval_return/mean", eval_mean, frames)
+                for label, r in zip(self.labels, eval_returns, strict=True):
+                    if math.isfinite(float(r)):
+                        self._tb.add_scalar(f"eval_return/{label}", float(r), frames)
             for label, r in zip(self.labels, returns, strict=True):
                 if math.isfinite(float(r)):
                     self._tb.add_scalar(f"return/{label}", float(r), frames)
@@ -97,7 +109,7 @@ class MetricsLog:
                 if math.isfinite(v):
                     self._tb.add_scalar(f"loss/{k}", v, frames)
             self._tb.add_scalar("perf/env_steps_per_second", sps, frames)
-        return mean
+        return eval_mean if self.eval_columns else mean
 
     def close(self):
         self._file.close()

@@ -18,6 +18,7 @@ Multi-host runs call `jax.distributed.initialize()` first; `jax.devices()` then 
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
@@ -62,9 +63,10 @@ def replicated(devices: list) -> NamedSharding:
 
 
 def sharded_chunk(trainer, state, devices: list, members: int):
-    """(`state` laid out on `devices`, the compiled vmapped `trainer.run_chunk` that keeps that layout)."""
+    """(`state` laid out on `devices`, the compiled vmapped `trainer.run_chunk` that keeps that layout):
+    `chunk(state, index)` runs chunk number `index` (one index for every member)."""
     shardings = state_shardings(state, devices, members, trainer.config.num_envs)
     state = jax.device_put(state, shardings)
-    chunk = jax.jit(jax.vmap(trainer.run_chunk), donate_argnums=0,
-                    out_shardings=(shardings, replicated(devices))).lower(state).compile()
+    chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)), donate_argnums=0,
+                    out_shardings=(shardings, replicated(devices))).lower(state, jnp.int32(0)).compile()
     return state, chunk

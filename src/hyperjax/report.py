@@ -59,12 +59,8 @@ class Run:
     config: dict
     summary: dict
     frames: np.ndarray  # (C,)
-    returns: np.ndarray  # (C, seeds)
-
-    @property
-    def per_seed(self) -> np.ndarray:
-        """The metric per seed; NaN for a seed that diverged (non-finite loss or parameters)."""
-        return np.asarray(list(self.summary["return_per_member"].values()), dtype=float)
+    returns: np.ndarray  # (C, seeds): evaluation returns where the run evaluated, else training returns
+    per_seed: np.ndarray  # (seeds,) the metric per seed; NaN for a seed that diverged
 
     def cell(self, bold: bool) -> str:
         """`mean ± s.e.` over the seeds that did not diverge, saying how many did."""
@@ -84,6 +80,9 @@ def split_name(experiment: str) -> tuple[str, str] | None:
 
 
 def load_runs(root: Path) -> list[Run]:
+    """Every run under `root`, one `Run` per method: a run of several initialisation schemes (`--inits`) gives
+    one per scheme, named `<env>_<scheme>`. The metric and the curves are the evaluation returns where the run
+    evaluated (the paper's metric), else the training returns."""
     from hyperjax.runner import read_metrics
 
     runs = []
@@ -95,9 +94,19 @@ def load_runs(root: Path) -> list[Run]:
         parts = split_name(summary["experiment"])
         if parts is None:
             continue
-        frames, returns, _ = read_metrics(d)
+        frames, returns, labels = read_metrics(d, prefix="eval_return_")
+        if not returns.shape[1]:
+            frames, returns, labels = read_metrics(d)
         config = json.loads((d / "config.json").read_text())
-        runs.append(Run(d, summary["experiment"], *parts, config, summary, frames, returns))
+        per_member = summary["return_per_member"]
+        inits = summary.get("inits") or []
+        for init in (inits if len(inits) > 1 else [None]):
+            mine = [i for i, label in enumerate(labels) if init is None or label.startswith(f"{init}_seed_")]
+            method = parts[1] if init is None else {"film": f"film_{init}", "standard": f"standard_{init}"}.get(
+                config["architecture"], init)
+            per_seed = np.asarray([per_member[labels[i]] for i in mine], dtype=float)
+            runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=init or config["init"]),
+                            summary, frames, returns[:, mine], per_seed))
     return runs
 
 
@@ -169,7 +178,8 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
                         "(every seed diverged)" for r in stopped)
         notes.append(f"* {ENV_TITLES[e]}: {', '.join(f'{f:,}' for f in frames)} frames, "
                      f"{'/'.join(map(str, seeds))} seeds, on {', '.join(devices)}{ended}.")
-    md = "\n".join(lines) + "\n\nMean ± s.e. over seeds of the mean trial return over the last 1% of training " \
+    md = "\n".join(lines) + "\n\nMean ± s.e. over seeds of the mean evaluation trial return (the policy's mode on " \
+        "fresh tasks; the training return for runs without evaluation) over the last 1% of training " \
         "(over the seeds that did not diverge: a non-finite loss or parameters ends a seed). " \
         "Bold: best, or not significantly different from the best (two-tailed t-test, p = 0.05).\n\n" + \
         "\n".join(notes) + "\n"

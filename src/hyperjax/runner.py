@@ -63,39 +63,62 @@ class RunInterrupted(RuntimeError):
 
 @dataclass(frozen=True)
 class Members:
-    """The vmapped axis of a run: every (learning rate, seed) pair, learning rate major."""
+    """The vmapped axis of a run: every (initialisation scheme, learning rate, seed), in that order (scheme
+    major). A seed draws the same key under every scheme and rate."""
 
     seeds: int
     lrs: tuple[float, ...]
+    inits: tuple[str, ...] = ()  # () or one scheme: the config's own
+
+    @property
+    def schemes(self) -> tuple[str | None, ...]:
+        return self.inits if len(self.inits) > 1 else (None,)
 
     @property
     def size(self) -> int:
-        return self.seeds * len(self.lrs)
+        return self.seeds * len(self.lrs) * len(self.schemes)
+
+    def cells(self) -> list[tuple[str | None, float, slice]]:
+        """(scheme or None, learning rate, the slice of its seeds) for every scheme x rate."""
+        n = self.seeds
+        return [(init, lr, slice(i * n, (i + 1) * n))
+                for i, (init, lr) in enumerate((a, b) for a in self.schemes for b in self.lrs)]
+
+    @staticmethod
+    def cell_name(init: str | None, lr: float | None) -> str:
+        return "_".join(([init] if init else []) + ([f"lr{lr:g}"] if lr is not None else []))
+
+    def _lr(self, lr: float) -> float | None:
+        return lr if len(self.lrs) > 1 else None
 
     @property
     def labels(self) -> list[str]:
-        if len(self.lrs) == 1:
-            return [f"seed_{s}" for s in range(self.seeds)]
-        return [f"lr{lr:g}_seed_{s}" for lr in self.lrs for s in range(self.seeds)]
+        return [f"{self.cell_name(init, self._lr(lr))}_seed_{s}".lstrip("_") for init, lr, _ in self.cells()
+                for s in range(self.seeds)]
 
     def by_lr(self) -> list[tuple[float, slice]]:
-        """(learning rate, the slice of its members) per rate: members are lr-major, `seeds` per rate."""
-        return [(lr, slice(i * self.seeds, (i + 1) * self.seeds)) for i, lr in enumerate(self.lrs)]
+        """(learning rate, the slice of its members) per rate, for a run of one scheme."""
+        return [(lr, members) for _, lr, members in self.cells()]
 
     def lr_groups(self) -> dict[str, slice]:
-        """{"lr<lr>": its members} of a learning-rate sweep, for MetricsLog's per-rate columns; {} for one rate."""
-        return {f"lr{lr:g}": members for lr, members in self.by_lr()} if len(self.lrs) > 1 else {}
+        """{cell name: its members} for MetricsLog's per-cell columns; {} for one scheme at one rate."""
+        cells = self.cells()
+        return {self.cell_name(init, self._lr(lr)): m for init, lr, m in cells} if len(cells) > 1 else {}
 
     def keys_and_lrs(self, base_seed: int):
-        keys = jax.random.split(jax.random.PRNGKey(base_seed), self.seeds)  # shared across lrs
-        keys = jnp.concatenate([keys] * len(self.lrs))
-        lrs = jnp.repeat(jnp.asarray(self.lrs, jnp.float32), self.seeds)
-        return keys, lrs
+        """(keys, learning rates, scheme indices) per member, for `jax.vmap(trainer.init)`."""
+        keys = jax.random.split(jax.random.PRNGKey(base_seed), self.seeds)  # shared across schemes and lrs
+        cells = self.cells()
+        keys = jnp.concatenate([keys] * len(cells))
+        lrs = jnp.repeat(jnp.asarray([lr for _, lr, _ in cells], jnp.float32), self.seeds)
+        schemes = jnp.repeat(jnp.arange(len(self.schemes), dtype=jnp.int32), self.seeds * len(self.lrs))
+        return keys, lrs, schemes
 
 
-def chunk_returns(metrics) -> np.ndarray:
-    """Mean trial return per member over the chunk (nan where no trial finished)."""
-    s, n = np.asarray(metrics["trial_return_sum"]), np.asarray(metrics["trials"])
+def chunk_returns(metrics, total: str = "trial_return_sum", count: str = "trials") -> np.ndarray:
+    """Mean trial return per member over the chunk (nan where no trial finished); with
+    `total="eval_return_sum", count="evals"` the mean evaluation return (nan where none ran)."""
+    s, n = np.asarray(metrics[total]), np.asarray(metrics[count])
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(n > 0, s / np.maximum(n, 1), np.nan)
 
@@ -143,16 +166,17 @@ def read_config(out: Path) -> dict:
         raise RunError(f"{path} is unreadable: {e}") from None
 
 
-def read_metrics(out: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """(frames (C,), returns (C, members), member labels) from a run's metrics.csv."""
+def read_metrics(out: Path, prefix: str = "return_") -> tuple[np.ndarray, np.ndarray, list[str]]:
+    """(frames (C,), returns (C, members), member labels) from a run's metrics.csv: the training returns, or
+    with `prefix="eval_return_"` the evaluation returns (an empty (C, 0) where the run has none)."""
     with open(Path(out) / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
     if not rows:
         raise RunError(f"{out}/metrics.csv has no rows")
-    cols = [k for k in rows[0] if k.startswith("return_") and k not in ("return_mean", "return_se")]
+    cols = [k for k in rows[0] if k.startswith(prefix) and k not in (f"{prefix}mean", f"{prefix}se")]
     frames = np.asarray([int(r["frames"]) for r in rows])
-    returns = np.asarray([[float(r[c]) for c in cols] for r in rows])
-    return frames, returns, [c[len("return_"):] for c in cols]
+    returns = np.asarray([[float(r[c]) for c in cols] for r in rows]).reshape(len(rows), len(cols))
+    return frames, returns, [c[len(prefix):] for c in cols]
 
 
 def prepare_out_dir(out: Path, experiment: str) -> None:
@@ -174,28 +198,50 @@ def prepare_out_dir(out: Path, experiment: str) -> None:
     out.mkdir(parents=True, exist_ok=True)
 
 
-def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarray, members: Members) -> None:
+def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarray, members: Members,
+               ylabel: str = "trial return") -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for lr, lr_members in members.by_lr():
-        r = returns[:, lr_members]
+    for init, lr, cell in members.cells():
+        r = returns[:, cell]
         x, mean, se = curve_points(frames, r)
-        label = f"lr {lr:g}" if len(members.lrs) > 1 else f"mean of {members.seeds} seed(s)"
+        name = Members.cell_name(init, lr if len(members.lrs) > 1 else None).replace("_lr", " lr ")
+        label = name or f"mean of {members.seeds} seed(s)"
         (line,) = ax.plot(x, mean, label=label)
         if members.seeds > 1:
             ax.fill_between(x, mean - se, mean + se, alpha=0.25, color=line.get_color())
     ax.set_xlabel("frames (env steps per seed)")
-    ax.set_ylabel("trial return")
+    ax.set_ylabel(ylabel)
     ax.set_title(experiment + ("  (band: ± s.e., 68% CI)" if members.seeds > 1 else ""))
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     fig.tight_layout()
     fig.savefig(out / "curve.png", dpi=120)
     plt.close(fig)
+
+
+def cell_summaries(members: Members, per_member: np.ndarray, train_per_member: np.ndarray) -> dict:
+    """Mean and s.e. over seeds per (scheme, learning rate) cell; the run's `return_mean` / `return_se` (and
+    `train_return_*`) are its best learning rate's, per scheme in `per_init` where the run has several."""
+    cells = {}
+    for init, lr, seeds in members.cells():
+        (m, se), (tm, tse) = mean_se(per_member[seeds]), mean_se(train_per_member[seeds])
+        cells[(init, lr)] = {"return_mean": m, "return_se": se, "train_return_mean": tm, "train_return_se": tse}
+    score = lambda cell: np.nan_to_num(cells[cell]["return_mean"], nan=-np.inf)
+
+    def best(init):
+        cell = max(((i, lr) for i, lr in cells if i == init), key=score)
+        return dict(cells[cell], best_lr=cell[1])
+
+    first = members.schemes[0]
+    out = {**best(first), "per_lr": {f"{lr:g}": cells[(first, lr)] for lr in members.lrs}}
+    if len(members.schemes) > 1:
+        out["per_init"] = {init: best(init) for init in members.schemes}
+    return out
 
 
 def _all_finite(tree) -> jax.Array:
@@ -226,7 +272,8 @@ class _StopOnSigint:
 
 
 def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[float] | None = None,
-        resume: bool = False, progress: bool = True, devices: int | None = None) -> dict:
+        resume: bool = False, progress: bool = True, devices: int | None = None,
+        inits: list[str] | None = None) -> dict:
     """Train `seeds` seeds (x `lrs`) of `config`, vmapped, into the run directory `out`, on the first
     `devices` local devices (None: all; see parallel.py for how the state is split)."""
     from tqdm import tqdm
@@ -242,16 +289,20 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         if saved.get("experiment") != experiment:
             raise RunError(f"{out} holds a run of experiment {saved.get('experiment')!r}, not {experiment!r}")
         config, seeds, lrs = from_dict(saved).validate(), int(saved["seeds"]), saved["lrs"]
+        inits = saved.get("inits") or []
     else:
         lrs = [config.lr] if not lrs else list(lrs)
+        inits = list(inits or [])
+        trainer = make_train(config, tuple(inits))  # every check before anything is written
         prepare_out_dir(out, experiment)
         (out / "config.json").write_text(json.dumps(
-            {"experiment": experiment, "seeds": seeds, "lrs": lrs, **config.to_dict()}, indent=2, sort_keys=True))
-    members = Members(seeds, tuple(float(x) for x in lrs))
+            {"experiment": experiment, "seeds": seeds, "lrs": lrs, "inits": inits, **config.to_dict()}, indent=2,
+            sort_keys=True))
+    members = Members(seeds, tuple(float(x) for x in lrs), tuple(inits))
 
     wall_start = time.perf_counter()
     code = code_version()  # the code this process imported, before anything can change the checkout
-    trainer = make_train(config)
+    trainer = make_train(config, tuple(inits))
     state = jax.jit(jax.vmap(trainer.init))(*members.keys_and_lrs(config.seed))
     ckpt = Checkpointer(out / "checkpoints")
     start_chunk, train_seconds = 0, 0.0
@@ -275,7 +326,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     compile_seconds = time.perf_counter() - t0
     finite_fn = jax.jit(lambda s: _all_finite(s.params))
 
-    log = MetricsLog(out, members.labels, keep_chunks=start_chunk, groups=members.lr_groups())
+    log = MetricsLog(out, members.labels, keep_chunks=start_chunk, groups=members.lr_groups(),
+                     evaluation=bool(config.eval_every))
     diverged = read_diverged(out, before_chunk=start_chunk)  # label -> chunk in which it went non-finite
     if diverged:  # a resume drops what the chunks it replays will record again
         write_diverged(out, diverged)
@@ -291,7 +343,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         with _StopOnSigint() as stop:
             while chunk < config.num_chunks:
                 t = time.perf_counter()
-                state, metrics = chunk_fn(state)
+                state, metrics = chunk_fn(state, chunk)
                 metrics, finite = jax.device_get((metrics, finite_fn(state)))
                 dt = time.perf_counter() - t
                 losses_finite = np.all([np.isfinite(np.asarray(metrics[k])) for k in METRIC_KEYS], axis=0)
@@ -312,12 +364,16 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
                 train_seconds += dt
                 t_host = time.perf_counter()
                 chunk += 1
+                gone = [members.labels.index(label) for label in diverged]
                 returns = chunk_returns(metrics)
-                returns[[members.labels.index(label) for label in diverged]] = np.nan
+                eval_returns = chunk_returns(metrics, "eval_return_sum", "evals") if config.eval_every else None
+                for r in (returns, eval_returns):
+                    if r is not None:
+                        r[gone] = np.nan
                 sps = frames_per_chunk * members.size / dt
                 mean = log.write(chunk=chunk - 1, frames=chunk * frames_per_chunk, returns=returns,
-                                 metrics=metrics, sps=sps, train_seconds=train_seconds)
-                shown = mean if math.isfinite(mean) else shown  # the latest chunk in which trials finished
+                                 metrics=metrics, sps=sps, train_seconds=train_seconds, eval_returns=eval_returns)
+                shown = mean if math.isfinite(mean) else shown  # the latest chunk with a return
                 bar.update(frames_per_chunk)
                 bar.set_postfix(ret=f"{shown:.2f}", sps=f"{sps:,.0f}")
                 if stopped:
@@ -336,25 +392,27 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         ckpt.close()
 
     frames, returns, _ = read_metrics(out)
-    per_member = final_metric(frames, returns)
-    per_member[[members.labels.index(label) for label in diverged]] = np.nan
-    per_lr = {}
-    for lr, lr_members in members.by_lr():
-        m, se = mean_se(per_member[lr_members])
-        per_lr[f"{lr:g}"] = {"return_mean": m, "return_se": se}
-    best = max(per_lr, key=lambda k: np.nan_to_num(per_lr[k]["return_mean"], nan=-np.inf))
+    _, eval_returns, _ = read_metrics(out, prefix="eval_return_")
+    gone = [members.labels.index(label) for label in diverged]
+    train_per_member = final_metric(frames, returns)
+    train_per_member[gone] = np.nan
+    evaluated = eval_returns.shape[1] == members.size and np.isfinite(eval_returns).any()
+    per_member = final_metric(frames, eval_returns) if evaluated else train_per_member
+    per_member[gone] = np.nan
     summary = {
         "experiment": experiment,
         "frames": int(frames[-1]),
         "seeds": seeds,
         "lrs": list(members.lrs),
-        "return_mean": per_lr[best]["return_mean"],
-        "return_se": per_lr[best]["return_se"],
-        "best_lr": float(best),
-        "per_lr": per_lr,
+        "inits": list(members.inits),
+        **cell_summaries(members, per_member, train_per_member),
         "return_per_member": dict(zip(members.labels, (float(x) for x in per_member), strict=True)),
+        "train_return_per_member": dict(zip(members.labels, (float(x) for x in train_per_member), strict=True)),
         "diverged": diverged,
-        "metric": "mean trial return over the last 1% of training; mean and s.e. over the seeds that did not diverge",
+        "metric": ("mean return of the evaluation trials (the policy's mode on fresh tasks)" if evaluated else
+                   "mean training trial return (no evaluation ran)") +
+                  " over the last 1% of training, at least the last value; mean and s.e. over the seeds that did "
+                  "not diverge; train_return_*: the mean sampled training trial return over the same window",
         "env_steps_per_second": int(frames[-1]) * members.size / train_seconds,
         "compile_seconds": compile_seconds,
         "train_seconds": train_seconds,
@@ -371,7 +429,10 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     if stopped:
         summary["stopped"] = stopped
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    plot_curve(out, experiment, frames, returns, members)
+    if evaluated:
+        plot_curve(out, experiment, frames, eval_returns, members, ylabel="evaluation trial return")
+    else:
+        plot_curve(out, experiment, frames, returns, members)
     if stopped:
         raise RunError(stopped)
     return summary

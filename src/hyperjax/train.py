@@ -4,14 +4,15 @@
     state = trainer.init(key, lr)                  # one member (seed, learning rate)
     state, metrics = trainer.run_chunk(state)      # `chunk_updates` updates, one lax.scan
     state, metrics = trainer.train(key)            # the whole run: init + scan over chunks
-    metrics = trainer.evaluate(state, key)         # the policy's mode on fresh tasks, whole trials
+    returns = trainer.evaluate(state)              # the policy's mode on fresh tasks, one whole trial each
 
 One update, top to bottom in this file: `rollout` (lax.scan over `num_steps` vmapped env steps) ->
 `ppo_update` (GAE, then PPO epochs x recurrent minibatches) -> the normalisation statistics and the task
-encoder's own `update` (VariBAD: its VAE steps). The task encoder is a `TaskEncoder`
-(encoders/base.py): the trainer has no encoder-specific code. Everything a run needs lives in
-`TrainState`, a pytree, so `jax.vmap` sweeps members (seeds, learning rates) and checkpoints hold it whole.
-Metrics are summed per chunk, never kept per step: memory does not grow with training.
+encoder's own `update` (VariBAD: its VAE steps); every `eval_every` updates, `evaluate` (the paper's
+metric). The task encoder is a `TaskEncoder` (encoders/base.py): the trainer has no encoder-specific
+code. Everything a run needs lives in `TrainState`, a pytree, so `jax.vmap` sweeps members (seeds,
+learning rates) and checkpoints hold it whole. Metrics are summed per chunk, never kept per step: memory
+does not grow with training.
 
 The learning rate lives in the optimiser's state (`optax.inject_hyperparams`), set by `init(key, lr)`:
 the optimiser is built once, and the rate in `config.lr` is only `init`'s default.
@@ -30,13 +31,20 @@ from hyperjax_envs import Trial, TrialState, make
 from jax.flatten_util import ravel_pytree
 
 from hyperjax.agent import Agent, StepInput, init_params
-from hyperjax.config import Config
+from hyperjax.config import SCHEMES, Config, ConfigError
 from hyperjax.encoders import rl2, varibad
 from hyperjax.encoders.base import TaskEncoder
 from hyperjax.ppo import distributions as dist
 from hyperjax.ppo.gae import gae
 from hyperjax.ppo.loss import normalise_advantages, ppo_loss
-from hyperjax.ppo.normalisation import RunningStats, init_stats, normalise, scale_rewards, update_stats
+from hyperjax.ppo.normalisation import (
+    RunningStats,
+    discounted_return,
+    init_stats,
+    normalise,
+    scale_rewards,
+    update_stats,
+)
 
 
 class EnvCarry(NamedTuple):
@@ -83,7 +91,9 @@ class Rollout(NamedTuple):
 
 # Metrics of a chunk (the host divides sums by counts). Encoder metrics are 0 where the encoder has none.
 PPO_METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm")
-METRIC_KEYS = PPO_METRIC_KEYS + varibad.VAE_METRIC_KEYS
+METRIC_KEYS = PPO_METRIC_KEYS + varibad.VAE_METRIC_KEYS  # averaged over a chunk's updates
+SUMMED_KEYS = ("trial_return_sum", "trials", "eval_return_sum", "evals")  # summed over a chunk
+EVAL_STREAM = 0x5EED  # folded into a member's key for its evaluation rollouts
 
 
 def finished_trial_stats(trial_returns: jax.Array, dones: jax.Array) -> dict:
@@ -117,12 +127,19 @@ class Trainer:
     agent: Agent
     encoder: TaskEncoder
     optimizer: optax.GradientTransformation
+    inits: tuple[str, ...] = ()  # initialisation schemes members may choose from (one parameter layout)
 
     # ------------------------------------------------------------------ init
-    def init(self, key: jax.Array, lr=None) -> TrainState:
+    def init(self, key: jax.Array, lr=None, scheme=0) -> TrainState:
+        """A member's state: parameters drawn with `inits[scheme]` (default: `config.init`), Adam at `lr`."""
         cfg, trial = self.config, self.trial
         k_params, k_env, key = jax.random.split(key, 3)
-        params = init_params(self.agent, k_params, trial.obs_dim)
+        if len(self.inits) > 1:  # the schemes share one parameter layout, so a member picks its draw
+            draws = [partial(init_params, Agent(cfg.replace(init=s), trial.action_dim, trial.discrete), k_params,
+                             trial.obs_dim) for s in self.inits]
+            params = jax.lax.switch(scheme, draws)
+        else:
+            params = init_params(self.agent, k_params, trial.obs_dim)
         opt_state = set_learning_rate(self.optimizer.init(params), cfg.lr if lr is None else lr)
         env = self.reset_envs(k_env, cfg.num_envs)
         encoder = self.encoder.init(jax.random.fold_in(k_params, 1), cfg.num_envs, trial.max_trial_length)
@@ -184,7 +201,7 @@ class Trainer:
         if learn:
             encoder = self.encoder.record(encoder, env.obs, env_action, ts.reward, ts.next_obs, ts.done)
         new_env = EnvCarry(trial_state, ts.obs, _zero_where(ts.done, action), _zero_where(ts.done, ts.reward),
-                           ts.done, h, env.discounted_return * self.config.gamma * (1.0 - ts.done) + ts.reward,
+                           ts.done, h, discounted_return(env.discounted_return, ts.reward, ts.done, self.config.gamma),
                            _zero_where(ts.done, env.trial_return + ts.reward))
         transition = Transition(x, env.hidden, latent, action, logp, value, ts.reward, ts.done)
         return new_env, encoder, (transition, env.trial_return + ts.reward, ts)
@@ -247,11 +264,12 @@ class Trainer:
         return_stats = update_stats(state.return_stats, rollout.discounted_returns.reshape(-1))
         rewards = scale_rewards(return_stats, traj.reward) if cfg.normalise_rewards else traj.reward
         advantages, returns = gae(rewards, traj.value, traj.done, rollout.last_value, cfg.gamma, cfg.gae_lambda)
+        advantages = normalise_advantages(advantages)  # over the whole batch, once, as the reference
 
         def minibatch_step(carry, idx):
             params, opt_state = carry
             take = lambda v: jnp.take(v, idx, axis=1)  # split envs, keep time order
-            batch = (jax.tree.map(take, traj), normalise_advantages(take(advantages)), take(returns))
+            batch = (jax.tree.map(take, traj), take(advantages), take(returns))
             (_, parts), grads = self.minibatch_gradient(params, state, batch)
             updates, opt_state = self.optimizer.update(grads, opt_state)  # Adam needs no params
             params = optax.apply_updates(params, updates)
@@ -286,17 +304,33 @@ class Trainer:
         return state, metrics
 
     # ----------------------------------------------------------------- chunk
-    def run_chunk(self, state: TrainState):
-        """`chunk_updates` updates; metrics summed (returns, trial counts) or averaged (losses)."""
-        state, per_update = jax.lax.scan(self.update, state, None, length=self.config.chunk_updates)
+    def run_chunk(self, state: TrainState, chunk=0):
+        """`chunk_updates` updates of chunk number `chunk`, evaluating after every `eval_every`-th update of
+        the run; metrics summed (returns, trial and evaluation counts) or averaged (losses).
+
+        `chunk` must not be batched when the chunk is vmapped over members (`in_axes=(0, None)`): the
+        evaluation is then a real branch, run only when due."""
+        cfg = self.config
+
+        def step(state, i):
+            state, metrics = self.update(state)
+            if not cfg.eval_every:
+                return state, metrics
+            due = (chunk * cfg.chunk_updates + i + 1) % cfg.eval_every == 0
+            evaluation = jax.lax.cond(due, lambda s: {"eval_return_sum": self.evaluate(s).mean(),
+                                                      "evals": jnp.float32(1)},
+                                      lambda s: dict.fromkeys(("eval_return_sum", "evals"), jnp.float32(0)), state)
+            return state, metrics | evaluation
+
+        state, per_update = jax.lax.scan(step, state, jnp.arange(cfg.chunk_updates))
         metrics = {k: per_update[k].mean() for k in METRIC_KEYS}
-        metrics["trial_return_sum"] = per_update["trial_return_sum"].sum()
-        metrics["trials"] = per_update["trials"].sum()
+        for k in SUMMED_KEYS:
+            metrics[k] = per_update[k].sum() if k in per_update else jnp.float32(0)
         return state, metrics
 
     def train(self, key: jax.Array, lr=None):
         """The whole run in one call (tests, sweeps): returns (final state, per-chunk metrics)."""
-        return jax.lax.scan(lambda s, _: self.run_chunk(s), self.init(key, lr), None, length=self.config.num_chunks)
+        return jax.lax.scan(self.run_chunk, self.init(key, lr), jnp.arange(self.config.num_chunks))
 
     # ------------------------------------------------------------ evaluation
     def play(self, state: TrainState, env: EnvCarry, key: jax.Array, steps: int, greedy: bool):
@@ -309,6 +343,20 @@ class Trainer:
 
         return jax.lax.scan(step, env, jax.random.split(key, steps))[1]
 
+    def evaluate(self, state: TrainState, key: jax.Array | None = None) -> jax.Array:
+        """The return of one whole trial on each of `eval_tasks` fresh tasks, acting with the policy's mode and
+        the encoder running as in training, nothing learned -> `(eval_tasks,)`.
+
+        The reference's metric (jacooba/hyper `utils/evaluation.py`): fresh tasks, every episode of the trial,
+        deterministic actions, raw rewards. `key` defaults to a stream derived from the state's key without
+        advancing it, so evaluating changes nothing that training computes."""
+        key = jax.random.fold_in(state.key, EVAL_STREAM) if key is None else key
+        k_reset, k_play = jax.random.split(key)
+        env = self.reset_envs(k_reset, self.config.eval_tasks)
+        _, ts = self.play(state, env, k_play, self.trial.max_trial_length, greedy=True)
+        in_trial = jnp.cumsum(ts.done, axis=0) - ts.done == 0  # up to and including the step that ends the trial
+        return jnp.sum(jnp.where(in_trial, ts.reward, 0.0), axis=0)
+
 
 def make_trial(config: Config) -> Trial:
     return Trial(make(config.env), config.episodes_per_trial or None)
@@ -317,13 +365,27 @@ def make_trial(config: Config) -> Trial:
 def make_encoder(config: Config, trial: Trial, agent: Agent) -> TaskEncoder:
     if config.encoder == "rl2":
         return rl2.task_encoder(agent, config.gru_size)
-    varibad.check_config(config)
-    varibad.reward_likelihood(config, trial.discrete)  # validates the name
     return varibad.task_encoder(varibad.VAE(config, trial.obs_dim, trial.action_dim, trial.discrete))
 
 
-def make_train(config: Config) -> Trainer:
+def make_train(config: Config, inits: tuple[str, ...] = ()) -> Trainer:
+    """The trainer of `config`; `inits`: initialisation schemes its members may be drawn with (`init`'s
+    `scheme` indexes them; default `config.init` alone). They must share one parameter layout: the
+    hypernetwork schemes of one base size do (`check_inits`)."""
     config = config.validate()
+    inits = tuple(inits) or (config.init,)
+    check_inits(config, inits)
     trial = make_trial(config)
     agent = Agent(config, trial.action_dim, trial.discrete)
-    return Trainer(config, trial, agent, make_encoder(config, trial, agent), make_optimizer(config))
+    return Trainer(config, trial, agent, make_encoder(config, trial, agent), make_optimizer(config), inits)
+
+
+def check_inits(config: Config, inits: tuple[str, ...]) -> None:
+    """ConfigError unless every scheme in `inits` exists for `config.architecture`, once."""
+    valid = SCHEMES[config.architecture]
+    for name in inits:
+        if name not in valid:
+            raise ConfigError(f"invalid init scheme {name!r} for architecture {config.architecture}: choose from "
+                              f"{', '.join(valid)}")
+    if len(set(inits)) != len(inits):
+        raise ConfigError(f"init schemes repeat: {','.join(inits)}")

@@ -2,7 +2,9 @@
 
 The hidden state is the task embedding the policy conditions on; it is reset to zero only at
 trial starts (not at episode boundaries inside a trial) and trained end to end through the
-PPO loss. Each input is embedded (Linear -> ReLU) before the GRU, as in VariBAD's encoder.
+PPO loss. Each input is embedded (Linear -> ReLU) before the GRU, as in VariBAD's encoder; as there,
+the embeddings have PyTorch's default Linear initialisation and the GRU orthogonal weights (input and
+recurrent; per gate here, over the stacked gates in PyTorch) and zero biases.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from flax import linen as nn
 
 from hyperjax.encoders.base import TaskEncoder
 from hyperjax.initialisers.base import orthogonal
+from hyperjax.networks.linear import TorchLinear
 
 
 def encode_action(action: jax.Array, action_dim: int, discrete: bool) -> jax.Array:
@@ -32,10 +35,10 @@ class TransitionGRU(nn.Module):
     embed_dim: int
 
     def setup(self):
-        self.action_embed = nn.Dense(self.embed_dim)
-        self.reward_embed = nn.Dense(self.embed_dim)
-        self.state_embed = nn.Dense(self.embed_dim)
-        self.gru = nn.GRUCell(self.hidden_size, recurrent_kernel_init=orthogonal())
+        self.action_embed = TorchLinear(self.embed_dim)
+        self.reward_embed = TorchLinear(self.embed_dim)
+        self.state_embed = TorchLinear(self.embed_dim)
+        self.gru = nn.GRUCell(self.hidden_size, kernel_init=orthogonal(), recurrent_kernel_init=orthogonal())
 
     def embed(self, action: jax.Array, reward: jax.Array, state: jax.Array) -> jax.Array:
         """(..., A), (...), (..., S) -> (..., 3 * embed_dim)."""

@@ -11,6 +11,7 @@
              "state" (Walker): p(s_{j+1} | m, s_j, a_j), Gaussian, unit variance: squared error averaged
                  over state dimensions (the reference's "deterministic" state decoder)
              Each input is embedded (Linear -> ReLU, `embed_dim`), then a ReLU MLP (`DECODER_LAYERS`).
+             Every Linear layer of the VAE has PyTorch's default initialisation, as the reference's.
              `config.reward_likelihood` overrides the per-env choice ("auto").
     ELBO     for every t = 0..L (L transitions in the trial), one reparameterised sample m_t ~ q_t decodes
              all L transitions of the trial:
@@ -46,6 +47,7 @@ from flax import linen as nn
 from hyperjax.config import Config, ConfigError
 from hyperjax.encoders.base import TaskEncoder
 from hyperjax.encoders.rl2 import TransitionGRU, encode_action
+from hyperjax.networks.linear import TorchLinear
 from hyperjax.ppo.normalisation import RunningStats, init_stats, normalise, update_stats
 
 VAE_METRIC_KEYS = ("vae_loss", "vae_reconstruction", "vae_kl")
@@ -65,8 +67,8 @@ class Encoder(nn.Module):
 
     def setup(self):
         self.core = TransitionGRU(self.hidden_size, self.embed_dim)
-        self.mean = nn.Dense(self.latent_dim)
-        self.logvar = nn.Dense(self.latent_dim)
+        self.mean = TorchLinear(self.latent_dim)
+        self.logvar = TorchLinear(self.latent_dim)
 
     def heads(self, h: jax.Array) -> tuple[jax.Array, jax.Array]:
         """`h (..., H)` -> mean, logvar `(..., latent_dim)`."""
@@ -77,7 +79,7 @@ class Encoder(nn.Module):
 
 
 def _embed(x: jax.Array, width: int, name: str) -> jax.Array:
-    return nn.relu(nn.Dense(width, name=name)(x))
+    return nn.relu(TorchLinear(width, name=name)(x))
 
 
 def _mlp(parts: dict[str, jax.Array], layers, out: int) -> jax.Array:
@@ -86,11 +88,12 @@ def _mlp(parts: dict[str, jax.Array], layers, out: int) -> jax.Array:
     The first layer is one kernel per part (`hidden_0_<part>`; the bias sits on the first part),
     which is a Dense layer over the concatenation, but computed before broadcasting: decoding
     (L + 1) latents x L transitions embeds each latent and each transition once."""
-    x = nn.relu(sum(nn.Dense(layers[0], use_bias=i == 0, name=f"hidden_0_{name}")(p)
+    fan_in = sum(p.shape[-1] for p in parts.values())  # of the Linear layer over the concatenation
+    x = nn.relu(sum(TorchLinear(layers[0], use_bias=i == 0, fan_in=fan_in, name=f"hidden_0_{name}")(p)
                     for i, (name, p) in enumerate(parts.items())))
     for i, w in enumerate(layers[1:], start=1):
-        x = nn.relu(nn.Dense(w, name=f"hidden_{i}")(x))
-    return nn.Dense(out, name="out")(x)
+        x = nn.relu(TorchLinear(w, name=f"hidden_{i}")(x))
+    return TorchLinear(out, name="out")(x)
 
 
 class RewardDecoder(nn.Module):
@@ -102,7 +105,7 @@ class RewardDecoder(nn.Module):
 
     @nn.compact
     def __call__(self, m, obs, action, next_obs):
-        state_embed = nn.Dense(self.embed_dim, name="state_embed")  # shared by s_j and s_{j+1}
+        state_embed = TorchLinear(self.embed_dim, name="state_embed")  # shared by s_j and s_{j+1}
         parts = {"latent": m, "next_state": nn.relu(state_embed(next_obs))}
         if self.condition_on_transition:
             parts |= {"state": nn.relu(state_embed(obs)), "action": _embed(action, self.embed_dim, "action_embed")}
@@ -348,15 +351,6 @@ def sample_trials(buffer: TrialBuffer, key: jax.Array, n: int) -> TrialRecord:
 
 def make_optimizer(config: Config) -> optax.GradientTransformation:
     return optax.adam(config.vae_lr)
-
-
-def check_config(config: Config) -> None:
-    if config.vae_buffer_trials <= 0:
-        raise ConfigError(f"invalid value for vae_buffer_trials={config.vae_buffer_trials}: must be positive")
-    if config.vae_batch_trials <= 0:
-        raise ConfigError(f"invalid value for vae_batch_trials={config.vae_batch_trials}: must be positive")
-    if config.vae_updates < 0:
-        raise ConfigError(f"invalid value for vae_updates={config.vae_updates}: must be 0 or more")
 
 
 def init_state(vae: VAE, key: jax.Array, num_envs: int, max_trial_length: int) -> VAEState:

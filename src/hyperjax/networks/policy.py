@@ -3,6 +3,8 @@
     obs (B, obs_dim) --normalised--> state encoder (Linear -> tanh, width w0) --> state_emb
     latent (B, latent_dim) --normalised--> latent encoder (Linear -> tanh, width 10) --> e
 
+(both Linear layers with PyTorch's default initialisation, as the reference's)
+
 * standard:      base MLP over concat(state_emb, e)        (e concatenated to the state)
 * hypernetwork:  base MLP over state_emb, all of its parameters generated from e
 * film:          base MLP over state_emb with its own weights, per-unit scale/bias from e
@@ -22,6 +24,7 @@ from flax import linen as nn
 from hyperjax.config import Config
 from hyperjax.initialisers.base import BASE_INITIALISERS, kaiming
 from hyperjax.networks.base import BASE_SIZES, BaseMLP
+from hyperjax.networks.linear import TorchLinear
 
 
 def actor_head_gain(config: Config, discrete: bool) -> float:
@@ -39,12 +42,9 @@ class ActorCritic(nn.Module):
     def __call__(self, obs: jax.Array, latent: jax.Array) -> tuple[jax.Array, jax.Array]:
         cfg = self.config
         widths = BASE_SIZES[cfg.base_size]
-        normc = BASE_INITIALISERS["normc"]
-        zeros = nn.initializers.zeros
-        state_emb = jnp.tanh(nn.Dense(widths[0], kernel_init=normc(cfg.hidden_gain), bias_init=zeros,
-                                      name="state_encoder")(obs))
-        e = jnp.tanh(nn.Dense(cfg.latent_embedding_dim, kernel_init=normc(cfg.hidden_gain), bias_init=zeros,
-                              name="latent_encoder")(latent))
+        # the embeddings as the reference's: PyTorch's default Linear, then tanh
+        state_emb = jnp.tanh(TorchLinear(widths[0], name="state_encoder")(obs))
+        e = jnp.tanh(TorchLinear(cfg.latent_embedding_dim, name="latent_encoder")(latent))
         self.sow("intermediates", "embedding", e)  # kept only when applied with mutable="intermediates"
 
         if cfg.architecture == "standard":

@@ -11,14 +11,14 @@ import optax
 
 
 def normalise_advantages(advantages):
-    """Zero mean, unit std over the whole minibatch (before any split into accumulation passes)."""
+    """Zero mean, unit std over all of `advantages` (the trainer passes the whole rollout, as the reference)."""
     return (advantages - advantages.mean()) / (advantages.std() + 1e-5)
 
 
 def ppo_loss(new_logp, old_logp, advantages, new_value, old_value, returns, entropy, *,
              clip_eps: float, value_coef: float, entropy_coef: float, value_loss: str = "mse"):
-    """All inputs share one shape (e.g. (T, B)); `advantages` already normalised over the minibatch
-    (`normalise_advantages`). Returns (total, dict of parts), each a mean over the samples."""
+    """All inputs share one shape (e.g. (T, B)); `advantages` already normalised (`normalise_advantages`).
+    Returns (total, dict of parts), each a mean over the samples."""
     log_ratio = new_logp - old_logp
     ratio = jnp.exp(log_ratio)
     surrogate = jnp.minimum(ratio * advantages, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * advantages)

@@ -35,3 +35,9 @@ def normalise(stats: RunningStats, x: jax.Array, clip: float = 10.0) -> jax.Arra
 def scale_rewards(stats: RunningStats, rewards: jax.Array, clip: float = 10.0) -> jax.Array:
     """Divide rewards by the running std of the discounted return (no centring), as VecNormalize."""
     return jnp.clip(rewards / jnp.sqrt(stats.var + 1e-8), -clip, clip)
+
+
+def discounted_return(ret: jax.Array, reward: jax.Array, done: jax.Array, gamma: float) -> jax.Array:
+    """The running discounted return whose statistics scale rewards, as VecNormalize: add the reward, then
+    reset where the trial ended (`done`), so a trial's last step contributes 0 and the next starts afresh."""
+    return jnp.where(done, 0.0, ret * gamma + reward)

@@ -1,0 +1,71 @@
+"""The config's field table: parsing, declared ranges and choices, dotted keys, unknown keys, descriptions."""
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from hyperjax.config import DOTTED, FIELDS, Config, ConfigError, apply_overrides, describe, from_dict, parse_value
+
+
+def test_every_field_declares_a_group_and_help_and_every_numeric_field_a_range():
+    for name, f in FIELDS.items():
+        assert f.metadata["group"] in ("env", "run", "eval", "encoder", "policy", "ppo"), name
+        assert f.metadata["help"], name
+        if f.type in (int, float) and name != "seed":
+            assert f.metadata["lo"] is not None, name  # every number has a declared lower bound
+        assert f.type in (int, float, bool, str), name  # real types: the parse table needs no string annotations
+
+
+@pytest.mark.parametrize("name", sorted(n for n, f in FIELDS.items() if f.type in (int, float)))
+def test_non_finite_and_out_of_range_values_are_refused(name):
+    f = FIELDS[name]
+    lo, hi = f.metadata["lo"], f.metadata["hi"]
+    bad = ["nan", "inf", "-inf"]
+    if lo is not None:
+        bad.append(repr(lo if f.metadata["lo_open"] else (lo - 1 if f.type is int else lo - 1e-3)))
+    if hi is not None:
+        bad.append(repr(hi + 1 if f.type is int else hi * 2 + 1))
+    for text in bad:
+        with pytest.raises(ConfigError, match=name):
+            apply_overrides(Config(), [f"{name}={text}"])
+
+
+def test_the_issues_examples_are_refused_and_legal_values_pass():
+    for item in ("episodes_per_trial=-1", "clip_eps=-1", "entropy_coef=nan", "checkpoint_min_seconds=nan",
+                 "lr=inf", "frames=1e30", "gamma=0", "gae_lambda=1.5", "env=nowhere", "init=hfi"):
+        with pytest.raises(ConfigError):
+            apply_overrides(Config(), [item])
+    c = apply_overrides(Config(), ["gamma=1", "gae_lambda=0", "entropy_coef=0", "episodes_per_trial=0",
+                                   "fused=false", "value_loss=huber"])
+    assert (c.gamma, c.gae_lambda, c.fused, c.value_loss) == (1.0, 0.0, False, "huber")
+
+
+def test_dotted_keys_name_the_same_fields_as_flat_ones():
+    assert DOTTED["ppo.lr"] == "lr" and DOTTED["encoder.kl_weight"] == "kl_weight"
+    assert apply_overrides(Config(), ["ppo.lr=3e-4", "encoder.gru_size=32"]) == \
+        apply_overrides(Config(), ["lr=3e-4", "gru_size=32"])
+    assert parse_value("run.frames", "4e6") == 4_000_000
+    with pytest.raises(ConfigError, match="unknown config key 'policy.lr'"):
+        parse_value("policy.lr", "1e-3")  # lr is in group ppo
+
+
+def test_from_dict_refuses_unknown_keys_and_loads_every_committed_run_config():
+    saved = dict(Config().to_dict(), experiment="grid_bias", seeds=5, lrs=[1e-3])
+    assert from_dict(saved) == Config()
+    with pytest.raises(ConfigError, match="unknown config key 'learning_rate'"):
+        from_dict(dict(saved, learning_rate=1e-3))
+    configs = sorted(Path(__file__).parents[1].glob("results/**/config.json"))
+    assert configs
+    for path in configs:  # results written by earlier versions still load
+        from_dict(json.loads(path.read_text()))
+
+
+def test_describe_lists_every_field_with_type_default_and_help():
+    rows = describe(Config(lr=3e-4))
+    assert [r["name"] for r in rows] == [f.name for f in dataclasses.fields(Config)]
+    lr = next(r for r in rows if r["name"] == "lr")
+    assert lr["key"] == "ppo.lr" and lr["type"] == "float" and lr["value"] == 3e-4
+    assert math.isclose(lr["default"], 1e-3) and "learning rate" in lr["help"]
