@@ -1,0 +1,168 @@
+"""The GPU campaign runner (benchmarks/campaign.py): deadlines interrupt runs with a checkpoint, the next call
+resumes them, the tar carries what each run keeps, collect fills the results folder without overwriting."""
+
+import importlib.util
+import json
+import subprocess
+import sys
+import tarfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = ROOT / "benchmarks" / "campaign.py"
+TINY = ["num_envs=16", "num_steps=60", "updates_per_chunk=1", "ppo_epochs=1", "num_minibatches=1"]
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("campaign", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["campaign"] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+campaign = _load()
+
+
+def _events(tar_path):
+    with tarfile.open(tar_path) as tar:
+        names = set(tar.getnames())
+        log = tar.extractfile("campaign/campaign_log.jsonl").read().decode()
+        manifest = json.loads(tar.extractfile("campaign/manifest.json").read())
+    return names, [json.loads(x) for x in log.splitlines()], manifest
+
+
+def _text(out, member):
+    with tarfile.open(out / "campaign.tar.gz") as tar:
+        return tar.extractfile(member).read().decode()
+
+
+def test_two_calls_interrupt_resume_finish_and_collect(tmp_path, monkeypatch, capsys):
+    # one compilation serves all three CLI runs (same program), and without XLA's optimisations it is quicker
+    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jaxcache"))
+    monkeypatch.setenv("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
+    monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+    results = tmp_path / "results"
+    plan = tmp_path / "grid_pair.json"
+    plan.write_text(json.dumps({"results": str(results), "set": TINY, "entries": [
+        {"name": "long", "experiment": "grid_rl2", "frames": 960 * 60, "seeds": 1},  # 60 chunks
+        {"name": "short", "experiment": "grid_rl2", "frames": 960 * 3, "seeds": 1, "set": ["lr=1e-3"]},
+    ]}))
+    state = tmp_path / "state"
+    common = [str(plan), "--state", str(state), "--save-seconds", "0", "--min-start-seconds", "0"]
+
+    # call 1: the deadline has passed by the first chunk: 'long' is stopped with a checkpoint, 'short' waits
+    assert campaign.main([*common, "--out", str(tmp_path / "out1"), "--deadline-seconds", "1",
+                          "--grace-seconds", "300"]) == 0
+    names, events, manifest = _events(tmp_path / "out1" / "campaign.tar.gz")
+    assert [(e["entry"], e["event"]) for e in events] == [("long", "started"), ("long", "interrupted")]
+    assert events[1]["exit_code"] == 130 and 0 < events[1]["frames"] < 960 * 60
+    assert manifest["runs"] == {"long": {"status": "unfinished", "experiment": "grid_rl2",
+                                         "frames": events[1]["frames"], "of_frames": 57600}}
+    assert {"campaign/runs/long/metrics.csv", "campaign/runs/long/config.json",
+            "campaign/runs/long/run.log"} <= names
+    assert not any("checkpoint" in n or "summary" in n for n in names)
+
+    # the dry run of the next call names the resume
+    assert campaign.main([*common, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert f"long: resume at {events[1]['frames']:,} of 57,600 frames" in out and "--resume" in out
+    assert "short: start: 2,880 frames x 1 seed(s), 3 chunks" in out
+
+    # call 2: 'long' resumes where it stopped and finishes, then 'short' runs
+    assert campaign.main([*common, "--out", str(tmp_path / "out2"), "--deadline-seconds", "400"]) == 0
+    names, events, manifest = _events(tmp_path / "out2" / "campaign.tar.gz")
+    assert [(e["entry"], e["event"]) for e in events[2:]] == [
+        ("long", "resumed"), ("long", "finished"), ("short", "started"), ("short", "finished")]
+    assert events[2]["frames"] == events[1]["frames"]
+    assert events[3]["frames"] == 57600 and events[5]["frames"] == 2880
+    assert {r["status"] for r in manifest["runs"].values()} == {"finished"}
+    for run in ("long", "short"):
+        for f in ("summary.json", "metrics.csv", "config.json", "curve.png", "run.log"):
+            assert f"campaign/runs/{run}/{f}" in names
+    # the resumed run's metrics hold every chunk once
+    with tarfile.open(tmp_path / "out2" / "campaign.tar.gz") as tar:
+        rows = tar.extractfile("campaign/runs/long/metrics.csv").read().decode().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in rows] == list(range(60))
+
+    # collect writes both runs and the log; collecting the same tar again changes nothing
+    assert campaign.main(["collect", str(tmp_path / "out2" / "campaign.tar.gz")]) == 0
+    summary = json.loads((results / "short" / "summary.json").read_text())
+    assert summary["lrs"] == [1e-3] and summary["frames"] == 2880
+    assert (results / "long" / "curve.png").stat().st_size > 0
+    log = (results / "campaign_log.jsonl").read_text().splitlines()
+    assert len(log) == 6
+    assert campaign.main(["collect", str(tmp_path / "out2" / "campaign.tar.gz")]) == 0
+    assert (results / "campaign_log.jsonl").read_text().splitlines() == log
+
+    # a third call has nothing to do: both are finished in the results folder
+    capsys.readouterr()
+    assert campaign.main([*common, "--dry-run"]) == 0
+    assert "nothing to do" in capsys.readouterr().out
+
+    # a different finished run in the results folder is never overwritten
+    (results / "short" / "summary.json").write_text('{"other": 1}')
+    assert campaign.main(["collect", str(tmp_path / "out2" / "campaign.tar.gz")]) == 1
+    assert "already holds a finished run" in capsys.readouterr().err
+    assert (results / "short" / "summary.json").read_text() == '{"other": 1}'
+
+
+def test_failed_entry_is_logged_and_skipped(tmp_path, monkeypatch):
+    monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+    plan = tmp_path / "p.json"  # frames below num_envs * num_steps: the CLI refuses it (exit 2)
+    plan.write_text(json.dumps({"results": str(tmp_path / "r"), "entries": [
+        {"name": "bad", "experiment": "grid_rl2", "frames": 10, "seeds": 1}]}))
+    args = [str(plan), "--state", str(tmp_path / "s"), "--min-start-seconds", "0"]
+    assert campaign.main([*args, "--out", str(tmp_path / "o1")]) == 0
+    names, events, manifest = _events(tmp_path / "o1" / "campaign.tar.gz")
+    assert [(e["event"], e.get("exit_code")) for e in events] == [("started", None), ("failed", 2)]
+    assert manifest["runs"]["bad"]["status"] == "failed"
+    assert "campaign/runs/bad/run.log" in names and "frames" in _text(tmp_path / "o1", "campaign/runs/bad/run.log")
+    assert campaign.main([*args, "--out", str(tmp_path / "o2")]) == 0  # not retried
+    _, events, _ = _events(tmp_path / "o2" / "campaign.tar.gz")
+    assert len(events) == 2
+
+
+@pytest.mark.parametrize("plan, message", [
+    ("[1, 2]", "must be a JSON object"),
+    ('{"results": "r"}', "'entries' must be a non-empty list"),
+    ('{"results": "r", "entries": [{"name": "a", "experiment": "x", "frames": 1.5, "seeds": 1}]}',
+     "'frames' must be a positive integer, got 1.5"),
+    ('{"results": "r", "entries": [{"name": "a", "experiment": "x", "frames": 7.5e7, "seeds": 1, "sets": []}]}',
+     "unknown key 'sets'"),
+    ('{"results": "r", "entries": [{"name": "a b", "experiment": "x", "frames": 1, "seeds": 1}]}',
+     "name 'a b' must be"),
+    ('{"results": "r", "entries": [{"name": "a", "experiment": "x", "frames": 1, "seeds": 1, "set": ["lr"]}]}',
+     "'lr' is not KEY=VALUE"),
+    ('{"results": "r", "entries": [{"name": "a", "experiment": "x", "frames": 1, "seeds": 1},'
+     ' {"name": "a", "experiment": "y", "frames": 1, "seeds": 1}]}', "name 'a' is used twice"),
+    ("{not json", "is not valid JSON"),
+])
+def test_bad_plan_is_rejected_with_one_line(tmp_path, plan, message):
+    path = tmp_path / "plan.json"
+    path.write_text(plan)
+    r = subprocess.run([sys.executable, str(SCRIPT), str(path), "--dry-run"], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 2 and r.stdout == ""
+    assert len(r.stderr.strip().splitlines()) == 1 and message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_committed_plans_parse():
+    for path in (ROOT / "benchmarks" / "plans").glob("*.json"):
+        plan = campaign.load_plan(path)
+        assert plan.entries and plan.results.is_relative_to(ROOT / "results")
+    table1 = campaign.load_plan(ROOT / "benchmarks" / "plans" / "table1_faithful.json")
+    assert table1.entries[0].experiment == "cheetah_dir_standard"
+    assert all(e.seeds == 5 for e in table1.entries)
+    assert {e.frames for e in table1.entries if e.experiment.startswith("humanoid")} == {100_000_000}
+    assert {e.frames for e in table1.entries if not e.experiment.startswith("humanoid")} == {75_000_000}
+
+
+def test_collect_rejects_a_foreign_tar(tmp_path):
+    bad = tmp_path / "x.tar.gz"
+    with tarfile.open(bad, "w:gz") as tar:
+        tar.add(SCRIPT, arcname="something/else.py")
+    r = subprocess.run([sys.executable, str(SCRIPT), "collect", str(bad)], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "not a campaign tar" in r.stderr and len(r.stderr.strip().splitlines()) == 1
