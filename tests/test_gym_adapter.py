@@ -99,3 +99,100 @@ def test_cheetah_full_trial_and_determinism(cheetah):
     np.testing.assert_array_equal(runs[0][0], runs[1][0])
     np.testing.assert_array_equal(runs[0][1], runs[1][1])
     assert np.isfinite(runs[0][0]).all()
+
+
+# ---------------------------------------------------------------------------------------- ids, vector, processes
+
+def test_registered_ids_pass_check_env():
+    from hyperjax_envs.gym_adapter import gymnasium_id
+
+    assert gymnasium_id("grid_world") == "hyperjax/GridWorld-v0"
+    for env_id in ("hyperjax/GridWorld-v0", "hyperjax/CheetahDir-v0", "hyperjax/AntDir-v0",
+                   "hyperjax/WalkerParams-v0", "hyperjax/HumanoidDir-v0"):
+        assert env_id in gymnasium.registry
+    env = gymnasium.make("hyperjax/GridWorld-v0", seed=3)
+    assert isinstance(env.unwrapped, GymnasiumEnv) and env.observation_space.shape == (3,)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert not [str(w.message) for w in caught if "infinity" not in str(w.message)]
+    one = gymnasium.make("hyperjax/GridWorld-v0", episodes_per_trial=1)
+    assert one.observation_space.shape == (2,)  # no done flag with one episode per trial
+
+
+def test_vector_env_steps_like_single_envs_in_one_call():
+    from hyperjax_envs.gym_adapter import JaxVectorEnv
+
+    goal = GridTask(goal=np.array([2, 3], np.int32))
+    n, L, N = 3, 15, 4
+    vec = gymnasium.make_vec("hyperjax/GridWorld-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                             task=goal)
+    assert isinstance(vec.unwrapped, JaxVectorEnv) and vec.observation_space.shape == (n, 3)
+    singles = [GymnasiumEnv(make("grid_world"), task=goal, seed=i) for i in range(n)]
+    obs, _ = vec.reset(seed=0)
+    assert obs.shape == (n, 3) and obs.dtype == np.float32
+    assert all((s.reset()[0] == o).all() for s, o in zip(singles, obs, strict=True))
+    rng = np.random.default_rng(1)
+    for t in range(1, L * N + 3):
+        actions = rng.integers(0, 5, n)
+        obs, rewards, term, trunc, info = vec.step(actions)
+        assert obs.shape == (n, 3) and rewards.shape == (n,) and not trunc.any()
+        assert (term == (t == L * N)).all() and (info["episode_done"] == (t % L == 0)).all()
+        for i, s in enumerate(singles):
+            s_obs, s_r, s_term, *_ = s.step(int(actions[i]))
+            assert rewards[i] == pytest.approx(s_r) and s_term == term[i]
+            if term[i]:  # same step autoreset: obs starts the next trial, final_obs is the state reached
+                assert info["_final_obs"][i] and (info["final_obs"][i] == s_obs).all()
+                assert obs[i].tolist() == [0.0, 0.0, 0.0]
+                s.reset()
+            else:
+                assert (obs[i] == s_obs).all()
+    tasks = vec.unwrapped.current_tasks
+    assert tasks.goal.shape == (n, 2) and (tasks.goal == [2, 3]).all()
+
+
+def test_async_vector_env_refuses_fork_after_jax_with_a_pointer():
+    # this test process has run JAX: the default context (fork on Linux) must fail fast and say what to do
+    import multiprocessing
+
+    import jax.numpy as jnp
+    from hyperjax_envs.gym_adapter import _jax_started
+
+    if multiprocessing.get_start_method(allow_none=False) != "fork":
+        pytest.skip("the default start method is not fork here")
+    jnp.zeros(1).block_until_ready()
+    assert _jax_started()
+    grid = make("grid_world")
+    envs = gymnasium.vector.AsyncVectorEnv([lambda: GymnasiumEnv(grid)] * 2)
+    try:
+        envs.reset_async(seed=0)
+        with pytest.raises(RuntimeError, match="context='spawn'"):
+            envs.reset_wait(timeout=60)
+    finally:
+        envs.close(terminate=True)
+
+
+ASYNC_SCRIPT = """
+import sys, gymnasium, numpy as np
+import hyperjax_envs.gym_adapter  # registers the ids; JAX has not run in this process
+from hyperjax_envs.gym_adapter import _jax_started
+make = lambda: gymnasium.make("hyperjax_envs.gym_adapter:hyperjax/GridWorld-v0")
+context = None if sys.argv[1] == "default" else sys.argv[1]
+envs = gymnasium.vector.AsyncVectorEnv([make, make], context=context)
+envs.reset(seed=0)
+obs, r, term, trunc, info = envs.step(np.array([1, 2]))
+envs.close()
+print(obs.tolist(), _jax_started())
+"""
+
+
+@pytest.mark.parametrize("context", ["default", pytest.param("spawn", marks=pytest.mark.slow)])
+def test_async_vector_env_works_with_spawn_and_with_fork_before_jax(context):
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-c", ASYNC_SCRIPT, context], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    obs, started = r.stdout.strip().rsplit(" ", 1)
+    assert eval(obs) == [[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]  # actions 1 and 2 from the start (grid_world MOVES)
+    assert started == "False"  # the parent never started JAX: with fork, the workers really ran it
