@@ -14,7 +14,8 @@ One call trains the plan's unfinished entries in order, each as a subprocess
 where STATE is `/tmp/hyperjax_campaign/<plan file stem>` (kept while the machine stays warm). An entry is
 finished when `<results>/<name>/summary.json` (in the checkout) or `STATE/<name>/summary.json` exists; it is
 skipped as failed when the campaign log of either place records it failed (exit 2: refused, 3: every member
-diverged, any other non-zero code: a crash) or when it was killed twice before finishing its first chunk.
+diverged, any other non-zero code: a crash) or when it was twice killed in a call in which it finished no
+chunk.
 
 Before the deadline (`--deadline-seconds` after `--since`, default: the start of this process) a run is sent
 SIGINT, on which the CLI finishes the chunk in flight, saves a checkpoint and exits 130. It is sent as soon as

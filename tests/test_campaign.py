@@ -166,3 +166,19 @@ def test_collect_rejects_a_foreign_tar(tmp_path):
         tar.add(SCRIPT, arcname="something/else.py")
     r = subprocess.run([sys.executable, str(SCRIPT), "collect", str(bad)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "not a campaign tar" in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_status_rules(tmp_path):
+    plan = campaign.Plan(path=tmp_path / "p.json", results=tmp_path / "results", state=tmp_path / "state",
+                         entries=(campaign.Entry("a", "grid_rl2", 1000, 1),))
+    entry = plan.entries[0]
+    killed = {"entry": "a", "event": "killed", "chunks_this_call": 0}
+    assert campaign.status(plan, entry, []) == "todo"
+    assert campaign.status(plan, entry, [killed]) == "todo"  # e.g. compiling past the deadline: once more
+    assert campaign.status(plan, entry, [killed, {**killed, "chunks_this_call": 3}]) == "todo"  # it progressed
+    assert campaign.status(plan, entry, [killed, killed]) == "failed"
+    assert campaign.status(plan, entry, [{"entry": "b", "event": "failed"}]) == "todo"
+    (plan.state / "a").mkdir(parents=True)
+    (plan.state / "a" / "summary.json").write_text("{}")
+    assert campaign.status(plan, entry, []) == "finished"
+    assert campaign.status(plan, entry, [{"entry": "a", "event": "failed", "exit_code": 3}]) == "failed"
