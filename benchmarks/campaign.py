@@ -368,6 +368,21 @@ class Campaign:
         return path
 
 
+def pack_cache(cache: Path, out_dir: Path) -> Path | None:
+    """Write the compilation cache as OUT/jaxcache.tgz (unpack it into .jaxcache/ and carry it); None if too big."""
+    if not cache.is_dir():
+        return None
+    path = out_dir / "jaxcache.tgz"
+    with tarfile.open(path, "w:gz") as tar:
+        tar.add(cache, arcname=cache.name)
+    if path.stat().st_size > TAR_LIMIT:
+        path.unlink()
+        print(f"campaign: the compilation cache is over {TAR_LIMIT // 2**20} MiB packed; not written", flush=True)
+        return None
+    print(f"campaign: wrote {path} ({path.stat().st_size / 2**20:.2f} MiB)", flush=True)
+    return path
+
+
 def _relative(path: Path) -> Path:
     try:
         return Path(path).resolve().relative_to(ROOT)
@@ -501,6 +516,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="a run still alive this long after the deadline is killed")
         p.add_argument("--state", type=Path, default=None,
                        help=f"run dirs and log on this machine (default {STATE_ROOT}/<plan file stem>)")
+        p.add_argument("--pack-cache", action="store_true",
+                       help="also write OUT/jaxcache.tgz, the compilation cache, for a later fresh machine (carry it "
+                            "unpacked in .jaxcache/); skipped when over 16 MiB")
         p.add_argument("--dry-run", action="store_true", help="print what the next call would do; run nothing")
         a = p.parse_args(argv)
         plan = load_plan(a.plan, a.state)
@@ -519,6 +537,8 @@ def main(argv: list[str] | None = None) -> int:
             campaign.run_all()
         finally:
             campaign.pack(out)
+            if a.pack_cache:
+                pack_cache(cache, out)
         return 0
     except UsageError as e:
         print(f"campaign: error: {e}", file=sys.stderr)

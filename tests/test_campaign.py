@@ -72,7 +72,10 @@ def test_two_calls_interrupt_resume_finish_and_collect(tmp_path, monkeypatch, ca
     assert "short: start: 2,880 frames x 1 seed(s), 3 chunks" in out
 
     # call 2: 'long' resumes where it stopped and finishes, then 'short' runs
-    assert campaign.main([*common, "--out", str(tmp_path / "out2"), "--deadline-seconds", "400"]) == 0
+    assert campaign.main([*common, "--out", str(tmp_path / "out2"), "--deadline-seconds", "400",
+                          "--pack-cache"]) == 0
+    with tarfile.open(tmp_path / "out2" / "jaxcache.tgz") as tar:  # what a fresh machine can start from
+        assert any(n.startswith("jaxcache/jit_run_chunk") for n in tar.getnames())
     names, events, manifest = _events(tmp_path / "out2" / "campaign.tar.gz")
     assert [(e["entry"], e["event"]) for e in events[2:]] == [
         ("long", "resumed"), ("long", "finished"), ("short", "started"), ("short", "finished")]
