@@ -217,6 +217,17 @@ def planned_chunks(run_dir: Path) -> int | None:
         return None
 
 
+def same_run(run_dir: Path, entry: Entry) -> bool:
+    """Was the run in `run_dir` started from this entry (experiment, frames, seeds)? A plan edited since
+    starts the entry over rather than resume the old settings."""
+    try:
+        saved = json.loads((run_dir / "config.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (saved.get("experiment"), saved.get("frames"), saved.get("seeds")) == \
+        (entry.experiment, entry.frames, entry.seeds)
+
+
 def run_log(plan: Plan, entry: Entry) -> Path:
     """What an entry's runs printed, across calls (beside its run dir: the CLI wants that dir empty or a run)."""
     return plan.state / "logs" / f"{entry.name}.log"
@@ -271,7 +282,7 @@ class Campaign:
 
     def run_one(self, entry: Entry) -> None:
         run_dir = self.plan.state / entry.name
-        resume = has_checkpoint(run_dir)
+        resume = has_checkpoint(run_dir) and same_run(run_dir, entry)
         start_frames = frames_done(run_dir) if resume else 0
         args = [sys.executable, "-m", "hyperjax.cli", *entry.cli_args(run_dir, resume)]
         self.log(entry, "resumed" if resume else "started", frames=start_frames, of_frames=entry.frames)
@@ -409,7 +420,7 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float) -> in
         if st != "todo":
             print(f"{entry.name}: {st}")
             continue
-        done = frames_done(run_dir) if has_checkpoint(run_dir) else 0
+        done = frames_done(run_dir) if has_checkpoint(run_dir) and same_run(run_dir, entry) else 0
         rows = metrics_rows(run_dir)
         rate = (int(rows[-1]["frames"]) / float(rows[-1]["train_seconds"])
                 if rows and float(rows[-1]["train_seconds"]) > 0 else None)

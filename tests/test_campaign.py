@@ -185,3 +185,13 @@ def test_status_rules(tmp_path):
     (plan.state / "a" / "summary.json").write_text("{}")
     assert campaign.status(plan, entry, []) == "finished"
     assert campaign.status(plan, entry, [{"entry": "a", "event": "failed", "exit_code": 3}]) == "failed"
+
+
+def test_an_edited_entry_starts_over(tmp_path):
+    entry = campaign.Entry("a", "grid_rl2", 1000, 2)
+    (tmp_path / "checkpoints" / "5").mkdir(parents=True)
+    assert campaign.has_checkpoint(tmp_path) and not campaign.same_run(tmp_path, entry)  # no config.json
+    (tmp_path / "config.json").write_text(json.dumps({"experiment": "grid_rl2", "frames": 1000, "seeds": 2}))
+    assert campaign.same_run(tmp_path, entry)
+    assert not campaign.same_run(tmp_path, campaign.Entry("a", "grid_rl2", 2000, 2))
+    assert campaign.Entry("a", "grid_rl2", 1000, 2).cli_args(tmp_path, resume=True)[-1] == "--resume"
