@@ -201,10 +201,15 @@ def frames_done(run_dir: Path) -> int:
     return int(rows[-1]["frames"]) if rows else 0
 
 
-def has_checkpoint(run_dir: Path) -> bool:
-    """Does the run directory hold a finished checkpoint (orbax: one numbered folder per saved chunk)?"""
+def checkpoint_chunk(run_dir: Path) -> int | None:
+    """Chunks done at the run's latest finished checkpoint (orbax: one folder per save, named by that count)."""
     ckpt = run_dir / "checkpoints"
-    return ckpt.is_dir() and any(p.is_dir() and p.name.isdigit() for p in ckpt.iterdir())
+    steps = [int(p.name) for p in ckpt.iterdir() if p.is_dir() and p.name.isdigit()] if ckpt.is_dir() else []
+    return max(steps) if steps else None
+
+
+def has_checkpoint(run_dir: Path) -> bool:
+    return checkpoint_chunk(run_dir) is not None
 
 
 def planned_chunks(run_dir: Path) -> int | None:
@@ -294,7 +299,7 @@ class Campaign:
             out.flush()
             proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                     cwd=ROOT)
-            rc, how = self.watch(proc, run_dir)
+            rc, how = self.watch(proc, run_dir, started=t0, first_chunk=checkpoint_chunk(run_dir) if resume else 0)
         frames = frames_done(run_dir)
         chunks_this_call = sum(int(r["frames"]) > start_frames for r in metrics_rows(run_dir))
         common = dict(frames=frames, of_frames=entry.frames, exit_code=rc, seconds=round(time.time() - t0, 1))
@@ -313,8 +318,13 @@ class Campaign:
                 rc, "crashed (see run.log)")
             self.log(entry, "failed", **common, note=note)
 
-    def watch(self, proc: subprocess.Popen, run_dir: Path) -> tuple[int, str]:
-        """Wait for the run, sending SIGINT when the next chunk would not fit; (exit code, 'exited'|'killed')."""
+    def watch(self, proc: subprocess.Popen, run_dir: Path, *, started: float, first_chunk: int) -> tuple[int, str]:
+        """Wait for the run, sending SIGINT when the next chunk would not fit; (exit code, 'exited'|'killed').
+
+        SIGINT is only sent once the run has logged a chunk of its own (`first_chunk`, the chunk it starts
+        from, or later, in a metrics.csv written since `started`): before, it is compiling, outside the loop
+        that turns SIGINT into a checkpoint (a resumed run's metrics.csv still holds the earlier calls' rows
+        until then)."""
         seen_rows, row_time, interrupted = 0, None, False
         total = None
         while True:
@@ -330,10 +340,14 @@ class Campaign:
             if interrupted:
                 continue
             rows = metrics_rows(run_dir)
+            try:
+                fresh = (run_dir / "metrics.csv").stat().st_mtime >= started
+            except FileNotFoundError:
+                fresh = False
+            if not (fresh and rows and int(rows[-1]["chunk"]) >= first_chunk):
+                continue  # compiling: SIGINT would land outside the loop that saves
             if len(rows) > seen_rows:
                 seen_rows, row_time = len(rows), now
-            if not rows:
-                continue  # compiling: SIGINT would land outside the loop that saves
             total = total or planned_chunks(run_dir)
             if total is not None and len(rows) + 1 >= total:
                 continue  # the chunk in flight is the last: let it finish and write its summary

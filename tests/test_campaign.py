@@ -71,33 +71,41 @@ def test_two_calls_interrupt_resume_finish_and_collect(tmp_path, monkeypatch, ca
     assert f"long: resume at {events[1]['frames']:,} of 57,600 frames" in out and "--resume" in out
     assert "short: start: 2,880 frames x 1 seed(s), 3 chunks" in out
 
-    # call 2: 'long' resumes where it stopped and finishes, then 'short' runs
-    assert campaign.main([*common, "--out", str(tmp_path / "out2"), "--deadline-seconds", "400",
+    # call 2, as short: the resumed run is stopped again, after a chunk of its own (not while compiling)
+    assert campaign.main([*common, "--out", str(tmp_path / "out2"), "--deadline-seconds", "1",
+                          "--grace-seconds", "300"]) == 0
+    _, events, _ = _events(tmp_path / "out2" / "campaign.tar.gz")
+    assert [(e["entry"], e["event"]) for e in events[2:]] == [("long", "resumed"), ("long", "interrupted")]
+    assert events[2]["frames"] == events[1]["frames"] < events[3]["frames"] < 57600
+    assert events[3]["exit_code"] == 130 and events[3]["chunks_this_call"] >= 1
+
+    # call 3: 'long' resumes where it stopped and finishes, then 'short' runs
+    assert campaign.main([*common, "--out", str(tmp_path / "out3"), "--deadline-seconds", "400",
                           "--pack-cache"]) == 0
-    with tarfile.open(tmp_path / "out2" / "jaxcache.tgz") as tar:  # what a fresh machine can start from
+    with tarfile.open(tmp_path / "out3" / "jaxcache.tgz") as tar:  # what a fresh machine can start from
         assert any(n.startswith("jaxcache/jit_run_chunk") for n in tar.getnames())
-    names, events, manifest = _events(tmp_path / "out2" / "campaign.tar.gz")
-    assert [(e["entry"], e["event"]) for e in events[2:]] == [
+    names, events, manifest = _events(tmp_path / "out3" / "campaign.tar.gz")
+    assert [(e["entry"], e["event"]) for e in events[4:]] == [
         ("long", "resumed"), ("long", "finished"), ("short", "started"), ("short", "finished")]
-    assert events[2]["frames"] == events[1]["frames"]
-    assert events[3]["frames"] == 57600 and events[5]["frames"] == 2880
+    assert events[4]["frames"] == events[3]["frames"]
+    assert events[5]["frames"] == 57600 and events[7]["frames"] == 2880
     assert {r["status"] for r in manifest["runs"].values()} == {"finished"}
     for run in ("long", "short"):
         for f in ("summary.json", "metrics.csv", "config.json", "curve.png", "run.log"):
             assert f"campaign/runs/{run}/{f}" in names
     # the resumed run's metrics hold every chunk once
-    with tarfile.open(tmp_path / "out2" / "campaign.tar.gz") as tar:
+    with tarfile.open(tmp_path / "out3" / "campaign.tar.gz") as tar:
         rows = tar.extractfile("campaign/runs/long/metrics.csv").read().decode().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in rows] == list(range(60))
 
     # collect writes both runs and the log; collecting the same tar again changes nothing
-    assert campaign.main(["collect", str(tmp_path / "out2" / "campaign.tar.gz")]) == 0
+    assert campaign.main(["collect", str(tmp_path / "out3" / "campaign.tar.gz")]) == 0
     summary = json.loads((results / "short" / "summary.json").read_text())
     assert summary["lrs"] == [1e-3] and summary["frames"] == 2880
     assert (results / "long" / "curve.png").stat().st_size > 0
     log = (results / "campaign_log.jsonl").read_text().splitlines()
-    assert len(log) == 6
-    assert campaign.main(["collect", str(tmp_path / "out2" / "campaign.tar.gz")]) == 0
+    assert len(log) == 8
+    assert campaign.main(["collect", str(tmp_path / "out3" / "campaign.tar.gz")]) == 0
     assert (results / "campaign_log.jsonl").read_text().splitlines() == log
 
     # a third call has nothing to do: both are finished in the results folder
@@ -107,7 +115,7 @@ def test_two_calls_interrupt_resume_finish_and_collect(tmp_path, monkeypatch, ca
 
     # a different finished run in the results folder is never overwritten
     (results / "short" / "summary.json").write_text('{"other": 1}')
-    assert campaign.main(["collect", str(tmp_path / "out2" / "campaign.tar.gz")]) == 1
+    assert campaign.main(["collect", str(tmp_path / "out3" / "campaign.tar.gz")]) == 1
     assert "already holds a finished run" in capsys.readouterr().err
     assert (results / "short" / "summary.json").read_text() == '{"other": 1}'
 
