@@ -6,8 +6,8 @@
 A plan (`benchmarks/plans/*.json`) is a JSON object: `results` (the folder its finished runs are collected
 into, relative to the checkout), `entries` (in priority order), and optionally `set` (overrides put before
 every entry's own) and `notes` (free text). An entry is
-`{"name", "experiment", "frames", "seeds", "set": ["key=value", ...], "lrs": [lr, ...]}`, `set` and `lrs`
-optional; `name` names its run folder.
+`{"name", "experiment", "frames", "seeds", "set": ["key=value", ...], "lrs": [lr, ...], "inits": [scheme, ...]}`,
+`set`, `lrs` and `inits` optional; `name` names its run folder.
 
 One call trains the plan's unfinished entries in order, each as a subprocess
 `python -m hyperjax.cli run EXPERIMENT --out STATE/NAME ...` (`--resume` when STATE/NAME holds a checkpoint),
@@ -81,6 +81,7 @@ class Entry:
     seeds: int
     set: tuple[str, ...] = ()
     lrs: tuple[float, ...] = ()
+    inits: tuple[str, ...] = ()
 
     def cli_args(self, run_dir: Path, resume: bool) -> list[str]:
         """Arguments of `hyperjax run` for this entry (a resume takes everything from the run's config.json)."""
@@ -90,6 +91,8 @@ class Entry:
         args += ["--frames", str(self.frames), "--seeds", str(self.seeds)]
         if self.lrs:
             args += ["--lrs", ",".join(f"{lr:g}" for lr in self.lrs)]
+        if self.inits:
+            args += ["--inits", ",".join(self.inits)]
         if self.set:
             args += ["--set", *self.set]
         return args
@@ -108,6 +111,12 @@ def _positive_int(value, what: str) -> int:
             or value != int(value) or value <= 0:
         raise UsageError(f"{what} must be a positive integer, got {value!r}")
     return int(value)
+
+
+def _names(value, what: str) -> tuple[str, ...]:
+    if not isinstance(value, list) or not all(isinstance(x, str) and NAME.match(x) for x in value):
+        raise UsageError(f"{what} must be a list of names")
+    return tuple(value)
 
 
 def _strings(value, what: str) -> tuple[str, ...]:
@@ -145,10 +154,10 @@ def load_plan(path: Path, state: Path | None = None) -> Plan:
         where = f"plan {path}, entry {i}"
         if not isinstance(e, dict):
             raise UsageError(f"{where}: must be an object")
-        unknown = set(e) - {"name", "experiment", "frames", "seeds", "set", "lrs"}
+        unknown = set(e) - {"name", "experiment", "frames", "seeds", "set", "lrs", "inits"}
         if unknown:
             raise UsageError(f"{where}: unknown key {sorted(unknown)[0]!r} "
-                             f"(valid: name, experiment, frames, seeds, set, lrs)")
+                             f"(valid: name, experiment, frames, seeds, set, lrs, inits)")
         missing = [k for k in ("name", "experiment", "frames", "seeds") if k not in e]
         if missing:
             raise UsageError(f"{where}: missing {missing[0]!r}")
@@ -168,7 +177,8 @@ def load_plan(path: Path, state: Path | None = None) -> Plan:
                              frames=_positive_int(e["frames"], f"{where} ({name}): 'frames'"),
                              seeds=_positive_int(e["seeds"], f"{where} ({name}): 'seeds'"),
                              set=common + _strings(e.get("set", []), f"{where} ({name}): 'set'"),
-                             lrs=tuple(float(x) for x in lrs)))
+                             lrs=tuple(float(x) for x in lrs),
+                             inits=_names(e.get("inits", []), f"{where} ({name}): 'inits'")))
     results = Path(data["results"])
     return Plan(path=Path(path), results=results if results.is_absolute() else ROOT / results,
                 entries=tuple(entries), state=Path(state).resolve() if state else STATE_ROOT / Path(path).stem)

@@ -1,0 +1,106 @@
+"""Evaluate and watch a trained run: `hyperjax eval RUN` and `hyperjax render RUN`.
+
+Both act through the trainer's own functions on a run loaded by `hyperjax.analysis.load_run`: evaluation is
+`Trainer.evaluate` (the training metric's code, on more tasks), rendering plays one trial with
+`Trainer.play` and draws the states it acted in (`hyperjax.render`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from functools import partial
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from hyperjax.metrics_log import mean_se
+
+
+class PlaybackError(RuntimeError):
+    """A run or a request that cannot be evaluated or rendered; one line for the user."""
+
+
+def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0) -> dict:
+    """Every member of `run` on the same `tasks` fresh tasks (one whole trial each, drawn from `seed`):
+    per member the mean and s.e. over tasks of the trial return, and the mean and s.e. over members."""
+    if tasks < 1:
+        raise PlaybackError(f"--tasks must be at least 1, got {tasks}")
+    keys = jnp.stack([jax.random.PRNGKey(seed)] * run.members.size)
+    evaluate = jax.jit(jax.vmap(partial(run.trainer.evaluate, tasks=tasks, greedy=greedy)))
+    returns = np.asarray(evaluate(run.state, keys))  # (members, tasks)
+    members = {}
+    for label, r in zip(run.labels, returns, strict=True):
+        m, se = mean_se(r)
+        members[label] = {"return_mean": m, "return_se": se, "returns": [float(x) for x in r]}
+    mean, se = mean_se([m["return_mean"] for m in members.values()])
+    return {"run": str(run.path), "experiment": run.experiment, "checkpoint": run.step, "tasks": tasks,
+            "greedy": greedy, "seed": seed, "return_mean": mean, "return_se": se, "members": members}
+
+
+def write_eval(result: dict, path: Path) -> Path:
+    path = Path(path)
+    path.write_text(json.dumps(result, indent=2))
+    return path
+
+
+def eval_table(result: dict) -> str:
+    """The evaluation as a text table: member, mean trial return, s.e. over tasks."""
+    width = max(len("member"), *(len(k) for k in result["members"]))
+    lines = [f"{'member':{width}s}  return (mean ± s.e. over {result['tasks']} tasks, "
+             f"{'greedy' if result['greedy'] else 'sampled'})"]
+    for label, m in result["members"].items():
+        lines.append(f"{label:{width}s}  {m['return_mean']:.2f} ± {m['return_se']:.2f}")
+    if len(result["members"]) > 1 and math.isfinite(result["return_mean"]):
+        lines.append(f"{'all':{width}s}  {result['return_mean']:.2f} ± {result['return_se']:.2f} (over members)")
+    return "\n".join(lines)
+
+
+def play_trial(run, member: int = 0, task: int = 0, greedy: bool = True, seed: int = 0, initial: bool = False):
+    """One trial of task number `task` of `analysis.task_set(run)` by member `member` (`initial`: by the
+    freshly initialised policy of its config) -> (the TrialState acted in at each step, leaves (T, ...),
+    the trial's length, its return)."""
+    from hyperjax.analysis import task_set
+
+    tasks = task_set(run)
+    n = int(jax.tree.leaves(tasks)[0].shape[0])
+    if not 0 <= task < n:
+        raise PlaybackError(f"--task {task} out of range: this task set has {n} tasks (0..{n - 1})")
+    trainer = run.trainer
+    state = run.member(member)
+    if initial:
+        state = jax.jit(trainer.init)(jax.random.PRNGKey(seed))
+    one = jax.tree.map(lambda x: x[task:task + 1], tasks)
+    k_reset, k_play = jax.random.split(jax.random.PRNGKey(seed))
+
+    @jax.jit
+    def play(state):
+        env = trainer.reset_envs(k_reset, 1, one)
+        return trainer.play(state, env, k_play, trainer.trial.max_trial_length, greedy)
+
+    _, ts, acted_in = jax.device_get(play(state))
+    done = np.asarray(ts.done[:, 0])
+    length = int(np.argmax(done)) + 1 if done.any() else len(done)
+    trial_return = float(np.asarray(ts.reward[:length, 0]).sum())
+    return jax.tree.map(lambda x: np.asarray(x)[:length, 0], acted_in), length, trial_return
+
+
+def render_run(run, out: Path, member: int = 0, task: int = 0, greedy: bool = True, seed: int = 0,
+               initial: bool = False, width: int = 480, height: int = 360) -> tuple[Path, int, float]:
+    """A video (MuJoCo: .mp4, Grid-World: .gif) of one trial -> (the file, its frames, the trial return)."""
+    from hyperjax import render
+
+    states, length, trial_return = play_trial(run, member, task, greedy, seed, initial)
+    env = run.trainer.trial.env
+    out = Path(out)
+    if hasattr(states.env_state, "qpos"):  # an MJX task
+        frames = render.render_mujoco(env.compiled.mj, states.env_state.qpos, width=width, height=height)
+        fps = 1.0 / env.dt
+    elif hasattr(states.env_state, "pos"):  # Grid-World
+        frames = render.render_grid(states.env_state.pos, np.asarray(states.task.goal[0]), size=env.size)
+        fps = 4.0
+    else:
+        raise PlaybackError(f"no renderer for the task {run.config.env!r} (its state has no qpos or pos)")
+    return render.write_video(frames, out, fps=fps), length, trial_return
