@@ -171,3 +171,28 @@ def test_curves_keep_one_colour_per_method_across_panels(tmp_path):
     assert colours[1]["HN Bias-HyperInit"] == colours[0]["HN Bias-HyperInit"] != colours[0]["HN HFI"]
     legend = [t.get_text() for t in fig.axes[-1].get_legend().get_texts()]
     assert legend == ["HN HFI", "HN Bias-HyperInit"]
+
+
+def test_report_skips_a_bad_run_with_one_warning_and_reports_the_rest(tmp_path, capsys):
+    fake_run(tmp_path / "runs", "grid_bias", [36.9, 36.7, 36.8])
+    fake_run(tmp_path / "runs", "grid_hfi", [36.0, 36.1, 36.2])
+    (tmp_path / "runs" / "grid_hfi" / "summary.json").write_text('{"experiment": "grid_hfi", "fra')
+    fake_run(tmp_path / "runs", "grid_kaiming", [30.0, 31.0, 29.5])
+    (tmp_path / "runs" / "grid_kaiming" / "metrics.csv").write_text("chunk,frames\nnot,numbers\n")
+    md = report(tmp_path / "runs", tmp_path / "out").read_text()
+    assert "HN Bias-HyperInit" in md and "HN HFI" not in md and "HN Kaiming" not in md
+    warnings = capsys.readouterr().err.strip().splitlines()
+    assert len(warnings) == 2 and all(w.startswith("hyperjax: warning: skipped ") for w in warnings)
+    assert "grid_hfi" in warnings[0] and "summary.json is unreadable" in warnings[0]
+    assert "grid_kaiming" in warnings[1] and "metrics.csv is unreadable" in warnings[1]
+
+
+def test_report_of_runs_outside_table_1_says_so_with_exit_2(tmp_path, capsys):
+    from hyperjax.cli import main
+
+    fake_run(tmp_path / "runs", "grid_rl2", [20.0, 21.0])
+    fake_run(tmp_path / "runs", "other_experiment", [1.0])
+    assert main(["report", str(tmp_path / "runs"), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no Table 1 experiments" in err, err
+    assert not (tmp_path / "out").exists()

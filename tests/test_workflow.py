@@ -177,17 +177,18 @@ def test_resume_errors_are_one_line(tmp_path):
                                                  **TINY.to_dict()}))
     with pytest.raises(RunError, match="no checkpoint to resume"):
         run("tiny", TINY, 1, out, resume=True, progress=False)
-    with pytest.raises(RunError, match="holds a run of experiment 'tiny', not 'other'"):
+    with pytest.raises(RunError, match="already holds a run of 'tiny'; continue it with: .* --resume, or start "
+                                       "over with --overwrite"):
         run("other", TINY, 1, out, progress=False)
 
 
-def test_corrupted_checkpoint_is_reported(tmp_path):
+def test_corrupted_checkpoints_are_reported(tmp_path):
     out = tmp_path / "r"
     run("tiny", TINY.replace(frames=2 * 2 * 8 * 60), 1, out, progress=False)
-    for f in (out / "checkpoints" / "2").rglob("*"):
-        if f.is_file() and f.stat().st_size > 0:
+    for f in (out / "checkpoints").rglob("*"):
+        if f.is_file() and f.stat().st_size > 0 and f.name != "hyperjax_sha256.json":
             f.write_bytes(b"garbage")
-    with pytest.raises(RunError, match="cannot be restored"):
+    with pytest.raises(RunError, match="no intact checkpoint in .*checkpoint 2: .* truncated.*; 1 older one"):
         run("tiny", TINY, 1, out, resume=True, progress=False)
 
 
@@ -217,7 +218,7 @@ def test_ctrl_c_checkpoints_and_resumes(tmp_path):
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=240)
     assert proc.returncode == 130, err
-    assert "interrupted after chunk" in err and "--resume" in err
+    assert "SIGINT: stopped after chunk" in err and "--resume" in err
     rows = len((out / "metrics.csv").read_text().splitlines()) - 1
     ck = Checkpointer(out / "checkpoints")
     assert ck.latest_step() == rows  # the chunk in flight finished, was logged and checkpointed

@@ -43,24 +43,42 @@ def curve_points(frames: np.ndarray, returns: np.ndarray) -> tuple[np.ndarray, n
     return np.asarray(frames)[keep], mean[keep], se[keep]
 
 
+def finite_mean(x) -> float:
+    """Mean over the finite values (a diverged member must not turn every later row into NaN)."""
+    return mean_se(x)[0]
+
+
+def total(x) -> float:
+    return float(np.nansum(np.asarray(x, dtype=float)))
+
+
+# Each logged chunk metric and how it aggregates over members; a metric the chunk lacks is logged as NaN.
+AGGREGATES = {**{k: finite_mean for k in METRIC_KEYS}, "trials": total}
+
+
 class MetricsLog:
     """Appends rows to `out/metrics.csv`; `keep_chunks=k` (resume) first drops rows of chunks >= k.
 
-    Losses are logged as the mean over members; `groups` ({name: its members, a slice or index list}, e.g.
-    one per learning rate of a sweep) adds the mean over each group's members as columns `<loss>_<name>`."""
+    Each metric of `AGGREGATES` is logged as its aggregate over members; `groups` ({name: its members, a slice
+    or index list}, e.g. one per learning rate of a sweep) adds each one's aggregate over the group's members
+    as columns `<metric>_<name>`. `frames (C,)` and `returns (C, members)` hold every logged row, kept and new.
+    TensorBoard events of chunks >= `keep_chunks` are purged (tensorboard's purge_step)."""
 
     def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
-                 groups: dict[str, slice | list[int]] | None = None):
+                 groups: dict[str, slice | list[int]] | None = None, frames_per_chunk: int = 1):
         self.groups = groups or {}
-        self.loss_columns = list(METRIC_KEYS) + [f"{k}_{g}" for g in self.groups for k in METRIC_KEYS]
+        self.labels = labels
+        self.metric_columns = list(AGGREGATES) + [f"{k}_{g}" for g in self.groups for k in AGGREGATES]
         self.columns = (["chunk", "frames", "return_mean", "return_se"] + [f"return_{x}" for x in labels]
-                        + self.loss_columns + ["trials", "env_steps_per_second", "train_seconds"])
+                        + self.metric_columns + ["env_steps_per_second", "train_seconds"])
         path = Path(out) / "metrics.csv"
         rows = []
         if keep_chunks and path.exists():
             with open(path, newline="") as f:  # by column name: a file from an older hyperjax may lack some
                 rows = [r for r in csv.DictReader(f) if int(r["chunk"]) < keep_chunks]
         self.last_train_seconds = float(rows[-1]["train_seconds"]) if rows else 0.0
+        self.frames = [int(r["frames"]) for r in rows]
+        self.returns = [[float(r.get(f"return_{x}", "nan")) for x in labels] for r in rows]
         self._file = open(path, "w", newline="")
         self._csv = csv.writer(self._file)
         self._csv.writerow(self.columns)
@@ -70,30 +88,36 @@ class MetricsLog:
         try:
             from tensorboardX import SummaryWriter
 
-            self._tb = SummaryWriter(str(Path(out) / "tensorboard"))
+            purge = {"purge_step": keep_chunks * frames_per_chunk + 1} if keep_chunks else {}
+            self._tb = SummaryWriter(str(Path(out) / "tensorboard"), **purge)
         except ImportError:  # optional: the CSV is the record
             pass
-        self.labels = labels
+
+    def aggregates(self, metrics: dict) -> dict[str, float]:
+        """{column: value} of every metric column for one chunk's per-member `metrics`."""
+        nan = np.full(len(self.labels), np.nan)
+        values = {k: agg(metrics.get(k, nan)) for k, agg in AGGREGATES.items()}
+        values.update({f"{k}_{g}": agg(np.asarray(metrics.get(k, nan))[idx])
+                       for g, idx in self.groups.items() for k, agg in AGGREGATES.items()})
+        return values
 
     def write(self, *, chunk: int, frames: int, returns: np.ndarray, metrics: dict, sps: float,
               train_seconds: float) -> float:
         """Log one chunk; returns its mean return over members (NaN if no member finished a trial)."""
         mean, se = (float(x[0]) for x in curve_mean_se(returns[None]))
-        # over the members whose losses are finite: a diverged member must not turn every later row into NaN
-        losses = {k: mean_se(metrics[k])[0] for k in METRIC_KEYS}
-        losses.update({f"{k}_{g}": mean_se(np.asarray(metrics[k])[idx])[0]
-                       for g, idx in self.groups.items() for k in METRIC_KEYS})
+        values = self.aggregates(metrics)
         self._csv.writerow([chunk, frames, f"{mean:.6g}", f"{se:.6g}", *(f"{r:.6g}" for r in returns),
-                            *(f"{losses[c]:.6g}" for c in self.loss_columns), int(np.sum(metrics["trials"])),
-                            f"{sps:.1f}", f"{train_seconds:.3f}"])
+                            *(f"{values[c]:.6g}" for c in self.metric_columns), f"{sps:.1f}", f"{train_seconds:.3f}"])
         self._file.flush()
+        self.frames.append(int(frames))
+        self.returns.append([float(r) for r in returns])
         if self._tb is not None:  # a chunk in which no trial finished has no return: no point, rather than NaN
             if math.isfinite(mean):
                 self._tb.add_scalar("return/mean", mean, frames)
             for label, r in zip(self.labels, returns, strict=True):
                 if math.isfinite(float(r)):
                     self._tb.add_scalar(f"return/{label}", float(r), frames)
-            for k, v in losses.items():
+            for k, v in values.items():
                 if math.isfinite(v):
                     self._tb.add_scalar(f"loss/{k}", v, frames)
             self._tb.add_scalar("perf/env_steps_per_second", sps, frames)

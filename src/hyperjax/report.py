@@ -16,7 +16,7 @@ reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics
 
 from __future__ import annotations
 
-import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -83,21 +83,44 @@ def split_name(experiment: str) -> tuple[str, str] | None:
     return None
 
 
-def load_runs(root: Path) -> list[Run]:
-    from hyperjax.runner import read_metrics
+class ReportError(RuntimeError):
+    """A report that cannot be made; the message is one line for the user."""
 
-    runs = []
-    for summary_file in sorted(Path(root).rglob("summary.json")):
-        d = summary_file.parent
-        summary = json.loads(summary_file.read_text())
+
+def load_run(d: Path) -> Run | None:
+    """The finished run in directory `d`; None for a sweep or an experiment outside Table 1's naming.
+    RunDirError (one line) if its files are unreadable."""
+    from hyperjax.rundir import RunDirError, read_config, read_json, read_metrics
+
+    summary = read_json(d / "summary.json")
+    try:
         if len(summary.get("lrs", [None])) > 1:
-            continue  # learning-rate sweeps are reported by their own summary
+            return None  # learning-rate sweeps are reported by their own summary
         parts = split_name(summary["experiment"])
         if parts is None:
+            return None
+        float(summary["frames"]), [float(x) for x in summary["return_per_member"].values()]
+    except (AttributeError, KeyError, TypeError, ValueError):
+        raise RunDirError(f"{d / 'summary.json'} is not a run summary (missing or ill-typed fields)") from None
+    frames, returns, _ = read_metrics(d)
+    return Run(d, summary["experiment"], *parts, read_config(d), summary, frames, returns)
+
+
+def load_runs(root: Path, warn=None) -> list[Run]:
+    """Every finished run under `root` with a Table 1 name; a run whose files are unreadable is skipped, with
+    a one-line `warn` (default: stderr)."""
+    from hyperjax.rundir import RunDirError
+
+    warn = warn or (lambda message: print(f"hyperjax: warning: {message}", file=sys.stderr))
+    runs = []
+    for summary_file in sorted(Path(root).rglob("summary.json")):
+        try:
+            run = load_run(summary_file.parent)
+        except (RunDirError, FileNotFoundError) as e:
+            warn(f"skipped {summary_file.parent}: {e}")
             continue
-        frames, returns, _ = read_metrics(d)
-        config = json.loads((d / "config.json").read_text())
-        runs.append(Run(d, summary["experiment"], *parts, config, summary, frames, returns))
+        if run is not None:
+            runs.append(run)
     return runs
 
 
@@ -290,9 +313,17 @@ def report(root: Path, out: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
+    root, out = Path(root), Path(out)
+    if not root.is_dir():
+        raise ReportError(f"{root} is not a folder of run directories")
+    if out.exists() and not out.is_dir():
+        raise ReportError(f"--out {out} is a file, not a folder")
+    if not any(root.rglob("summary.json")):
+        raise ReportError(f"no finished runs (summary.json) under {root}")
     runs = load_runs(root)
-    if not runs:
-        raise FileNotFoundError(f"no finished runs (summary.json) with a known experiment name under {root}")
+    if not any(r.method in METHOD_NAMES for r in runs):
+        raise ReportError(f"no Table 1 experiments (<env>_<method>, one learning rate) among the finished runs "
+                          f"under {root}")
     out.mkdir(parents=True, exist_ok=True)
     md, methods, envs, cells = table1(runs)
     (out / "table1.md").write_text("# Table 1: ours beside the paper\n\n" + md)

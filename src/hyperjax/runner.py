@@ -1,41 +1,49 @@
 """The host loop: compile once, run chunks of updates, log, checkpoint, summarise.
 
-All side effects of a run live here. A run is a batch of *members* — seeds, crossed with
-learning rates when sweeping — trained by one jitted, vmapped call per chunk. Between chunks
-the loop pulls a few scalars per member to the host, updates the progress bar, appends a row
-to `metrics.csv` (and TensorBoard), and saves a checkpoint of the whole state every
-`checkpoint_every` chunks (but not within `checkpoint_min_seconds` of the previous one, so that
-saving stays a small share of training however short the chunks) and at the end. Ctrl-C
-finishes the chunk in flight, saves, and exits; `--resume` continues from the latest checkpoint
-with identical results. A member whose loss or parameters go non-finite is recorded as diverged
-and the others go on; when none is left the run stops, keeping the last good checkpoint.
+A run is a batch of *members* — seeds, crossed with learning rates when sweeping — trained by one jitted,
+vmapped call per chunk. `run` validates everything (config, trainer, a memory estimate), takes the run
+directory's lock, restores or checks the directory (rundir.py), compiles, and only then writes. Between chunks
+it pulls a few scalars per member to the host, calls `progress_fn`, appends a row to `metrics.csv` (and
+TensorBoard), and saves a verified checkpoint every `checkpoint_every` chunks (but not within
+`checkpoint_min_seconds` of the previous one, so that saving stays a small share of training however short
+the chunks), at the end, and at a stop. SIGINT or SIGTERM finishes the chunk in flight, saves, and raises
+`RunInterrupted`; `--resume` continues from the newest intact checkpoint with identical results. A member
+whose loss or parameters go non-finite is recorded as diverged and the others go on; when none is left the
+run stops with `TrainingFailed`, keeping the last good checkpoint.
 """
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import os
-import shutil
 import signal
 import subprocess
+import sys
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hyperjax import __version__
-from hyperjax.config import Config, from_dict
+from hyperjax import __version__, rundir
+from hyperjax.config import Config
 from hyperjax.metrics_log import curve_points, mean_se
+from hyperjax.rundir import Members, RunDirError, read_config, read_metrics  # noqa: F401  (analysis.py imports them from here)
 from hyperjax.train import METRIC_KEYS, make_train
 
+RunError = RunDirError  # a run that cannot start or continue; the message is one line for the user
 
-class RunError(RuntimeError):
-    """A run that cannot start or continue; the message is one line for the user."""
+
+class TrainingFailed(RunError):
+    """Every member diverged: the run stopped, its summary says so (CLI exit 3)."""
+
+
+class RunInterrupted(RuntimeError):
+    """SIGINT or SIGTERM: the chunk in flight finished and was checkpointed."""
 
 
 def code_version() -> dict:
@@ -56,41 +64,6 @@ def code_version() -> dict:
         commit = dirty = None
     return {"version": __version__, "git_commit": commit, "git_dirty": dirty}
 
-
-class RunInterrupted(RuntimeError):
-    """Ctrl-C: the chunk in flight finished and was checkpointed."""
-
-
-@dataclass(frozen=True)
-class Members:
-    """The vmapped axis of a run: every (learning rate, seed) pair, learning rate major."""
-
-    seeds: int
-    lrs: tuple[float, ...]
-
-    @property
-    def size(self) -> int:
-        return self.seeds * len(self.lrs)
-
-    @property
-    def labels(self) -> list[str]:
-        if len(self.lrs) == 1:
-            return [f"seed_{s}" for s in range(self.seeds)]
-        return [f"lr{lr:g}_seed_{s}" for lr in self.lrs for s in range(self.seeds)]
-
-    def by_lr(self) -> list[tuple[float, slice]]:
-        """(learning rate, the slice of its members) per rate: members are lr-major, `seeds` per rate."""
-        return [(lr, slice(i * self.seeds, (i + 1) * self.seeds)) for i, lr in enumerate(self.lrs)]
-
-    def lr_groups(self) -> dict[str, slice]:
-        """{"lr<lr>": its members} of a learning-rate sweep, for MetricsLog's per-rate columns; {} for one rate."""
-        return {f"lr{lr:g}": members for lr, members in self.by_lr()} if len(self.lrs) > 1 else {}
-
-    def keys_and_lrs(self, base_seed: int):
-        keys = jax.random.split(jax.random.PRNGKey(base_seed), self.seeds)  # shared across lrs
-        keys = jnp.concatenate([keys] * len(self.lrs))
-        lrs = jnp.repeat(jnp.asarray(self.lrs, jnp.float32), self.seeds)
-        return keys, lrs
 
 
 def chunk_returns(metrics) -> np.ndarray:
@@ -116,62 +89,10 @@ def final_metric(frames: np.ndarray, returns: np.ndarray, fraction: float = 0.01
         return np.where(use, returns, 0.0).sum(axis=0) / use.sum(axis=0)
 
 
-def read_diverged(out: Path, before_chunk: int) -> dict[str, int]:
-    """{member label: chunk in which it went non-finite} of a run, for the chunks before `before_chunk`."""
-    path = Path(out) / "diverged.json"
-    if not before_chunk or not path.exists():
-        return {}
-    return {k: int(c) for k, c in json.loads(path.read_text()).items() if int(c) < before_chunk}
-
-
-def write_diverged(out: Path, diverged: dict[str, int]) -> None:
-    (Path(out) / "diverged.json").write_text(json.dumps(diverged, indent=2))
-
 
 def device_name() -> str:
     d = jax.devices()[0]
     return f"{d.platform}:{getattr(d, 'device_kind', d.platform)}"
-
-
-def read_config(out: Path) -> dict:
-    path = Path(out) / "config.json"
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise RunError(f"{out} is not a run directory (no config.json)") from None
-    except (json.JSONDecodeError, OSError) as e:
-        raise RunError(f"{path} is unreadable: {e}") from None
-
-
-def read_metrics(out: Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """(frames (C,), returns (C, members), member labels) from a run's metrics.csv."""
-    with open(Path(out) / "metrics.csv") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise RunError(f"{out}/metrics.csv has no rows")
-    cols = [k for k in rows[0] if k.startswith("return_") and k not in ("return_mean", "return_se")]
-    frames = np.asarray([int(r["frames"]) for r in rows])
-    returns = np.asarray([[float(r[c]) for c in cols] for r in rows])
-    return frames, returns, [c[len("return_"):] for c in cols]
-
-
-def prepare_out_dir(out: Path, experiment: str) -> None:
-    """Refuse a directory that holds another experiment (or isn't a run); clear an old run of this one."""
-    if out.exists() and not out.is_dir():
-        raise RunError(f"--out {out} is a file, not a directory")
-    if (out / "config.json").exists():
-        previous = read_config(out).get("experiment")
-        if previous != experiment:
-            raise RunError(f"{out} holds a run of experiment {previous!r}, not {experiment!r}; choose another --out")
-    elif out.exists() and any(out.iterdir()):
-        raise RunError(f"{out} is not empty and holds no run; choose another --out")
-    for name in ("metrics.csv", "summary.json", "diverged.json", "curve.png", "checkpoints", "tensorboard"):
-        p = out / name
-        if p.is_dir():
-            shutil.rmtree(p)
-        elif p.exists():
-            p.unlink()
-    out.mkdir(parents=True, exist_ok=True)
 
 
 def plot_curve(out: Path, experiment: str, frames: np.ndarray, returns: np.ndarray, members: Members) -> None:
@@ -204,174 +125,385 @@ def _all_finite(tree) -> jax.Array:
     return jnp.all(jnp.stack(leaves), axis=0)
 
 
-class _StopOnSigint:
-    """First Ctrl-C asks the loop to stop after the chunk in flight; a second one kills."""
-
-    def __init__(self):
-        self.requested = False
-
-    def __enter__(self):
-        self._previous = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def _handle(self, signum, frame):
-        if self.requested:
-            signal.signal(signal.SIGINT, self._previous)
-            raise KeyboardInterrupt
-        self.requested = True
-
-    def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._previous)
-        return False
+# --- small pure pieces of the loop -----------------------------------------------------------------
 
 
-def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[float] | None = None,
-        resume: bool = False, progress: bool = True, devices: int | None = None) -> dict:
-    """Train `seeds` seeds (x `lrs`) of `config`, vmapped, into the run directory `out`, on the first
-    `devices` local devices (None: all; see parallel.py for how the state is split)."""
-    from tqdm import tqdm
+@dataclass
+class DivergenceTracker:
+    """Which members have gone non-finite, and in which chunk."""
 
-    from hyperjax import parallel
-    from hyperjax.checkpoint import Checkpointer, LayoutError
-    from hyperjax.metrics_log import MetricsLog
+    labels: list[str]
+    diverged: dict[str, int] = field(default_factory=dict)
 
-    out = Path(out)
-    device_list = parallel.pick_devices(devices)
-    if resume:
-        saved = read_config(out)
-        if saved.get("experiment") != experiment:
-            raise RunError(f"{out} holds a run of experiment {saved.get('experiment')!r}, not {experiment!r}")
-        config, seeds, lrs = from_dict(saved).validate(), int(saved["seeds"]), saved["lrs"]
-    else:
-        lrs = [config.lr] if not lrs else list(lrs)
-        prepare_out_dir(out, experiment)
-        (out / "config.json").write_text(json.dumps(
-            {"experiment": experiment, "seeds": seeds, "lrs": lrs, **config.to_dict()}, indent=2, sort_keys=True))
-    members = Members(seeds, tuple(float(x) for x in lrs))
+    def update(self, chunk: int, finite: np.ndarray) -> list[str]:
+        """Record the members not `finite (members,)` in `chunk`; returns those new to the record."""
+        new = [self.labels[i] for i in np.where(~np.asarray(finite))[0] if self.labels[i] not in self.diverged]
+        self.diverged.update(dict.fromkeys(new, chunk))
+        return new
 
-    wall_start = time.perf_counter()
-    code = code_version()  # the code this process imported, before anything can change the checkout
-    trainer = make_train(config)
-    state = jax.jit(jax.vmap(trainer.init))(*members.keys_and_lrs(config.seed))
-    ckpt = Checkpointer(out / "checkpoints")
-    start_chunk, train_seconds = 0, 0.0
-    if resume:
-        start_chunk = ckpt.latest_step() or 0
-        if start_chunk == 0:
-            ckpt.close()
-            raise RunError(f"no checkpoint to resume in {out / 'checkpoints'}")
-        try:
-            state = ckpt.restore(state, start_chunk)
-        except LayoutError as e:
-            ckpt.close()
-            raise RunError(f"{e}; it cannot be resumed by this version") from None
-        except Exception as e:  # orbax raises many kinds on damaged files
-            ckpt.close()
-            raise RunError(f"checkpoint {start_chunk} in {out / 'checkpoints'} cannot be restored "
-                           f"({type(e).__name__}); it may be corrupted") from None
+    @property
+    def all_diverged(self) -> bool:
+        return len(self.diverged) == len(self.labels)
 
-    t0 = time.perf_counter()
-    state, chunk_fn = parallel.sharded_chunk(trainer, state, device_list, members.size)
-    compile_seconds = time.perf_counter() - t0
-    finite_fn = jax.jit(lambda s: _all_finite(s.params))
+    def mask(self, values) -> np.ndarray:
+        """`values (members,)` with NaN for the diverged members."""
+        values = np.array(values, dtype=float)
+        values[[self.labels.index(label) for label in self.diverged]] = np.nan
+        return values
 
-    log = MetricsLog(out, members.labels, keep_chunks=start_chunk, groups=members.lr_groups())
-    diverged = read_diverged(out, before_chunk=start_chunk)  # label -> chunk in which it went non-finite
-    if diverged:  # a resume drops what the chunks it replays will record again
-        write_diverged(out, diverged)
-    if resume:
-        train_seconds = log.last_train_seconds
-    frames_per_chunk = config.chunk_updates * config.steps_per_update
-    bar = tqdm(total=config.total_frames, initial=start_chunk * frames_per_chunk, unit="frames",
-               disable=not progress, dynamic_ncols=True, desc=experiment, unit_scale=True)
-    chunk, host_seconds = start_chunk, 0.0  # host_seconds: logging + checkpointing between chunks
-    shown, stopped = float("nan"), None
-    last_save, saves = time.perf_counter(), 0
-    try:
-        with _StopOnSigint() as stop:
-            while chunk < config.num_chunks:
-                t = time.perf_counter()
-                state, metrics = chunk_fn(state)
-                metrics, finite = jax.device_get((metrics, finite_fn(state)))
-                dt = time.perf_counter() - t
-                losses_finite = np.all([np.isfinite(np.asarray(metrics[k])) for k in METRIC_KEYS], axis=0)
-                new = [members.labels[i] for i in np.where(~(losses_finite & finite))[0]
-                       if members.labels[i] not in diverged]
-                if new and len(diverged) + len(new) == members.size:  # nothing left to train: stop, summarise
-                    last = ckpt.latest_step()
-                    kept = (f"last good checkpoint: chunk {last} in {out / 'checkpoints'}" if last is not None
-                            else "no checkpoint was written before it")
-                    stopped = (f"non-finite loss or parameters in chunk {chunk} ({', '.join(new)}): every member has "
-                               f"diverged; stopped; {kept}")
-                elif new:  # the others go on: vmapped members never mix
-                    bar.write(f"{', '.join(new)} diverged in chunk {chunk} (non-finite loss or parameters): NaN "
-                              f"returns from here on; the other members go on")
-                if new:
-                    diverged.update(dict.fromkeys(new, chunk))
-                    write_diverged(out, diverged)
-                train_seconds += dt
-                t_host = time.perf_counter()
-                chunk += 1
-                returns = chunk_returns(metrics)
-                returns[[members.labels.index(label) for label in diverged]] = np.nan
-                sps = frames_per_chunk * members.size / dt
-                mean = log.write(chunk=chunk - 1, frames=chunk * frames_per_chunk, returns=returns,
-                                 metrics=metrics, sps=sps, train_seconds=train_seconds)
-                shown = mean if math.isfinite(mean) else shown  # the latest chunk in which trials finished
-                bar.update(frames_per_chunk)
-                bar.set_postfix(ret=f"{shown:.2f}", sps=f"{sps:,.0f}")
-                if stopped:
-                    break
-                due = chunk % config.checkpoint_every == 0 and t_host - last_save >= config.checkpoint_min_seconds
-                if due or chunk == config.num_chunks or stop.requested:
-                    ckpt.save(chunk, state)
-                    last_save, saves = time.perf_counter(), saves + 1
-                host_seconds += time.perf_counter() - t_host
-                if stop.requested and chunk < config.num_chunks:
-                    raise RunInterrupted(f"interrupted after chunk {chunk} of {config.num_chunks}; checkpoint "
-                                         f"saved; continue with: hyperjax run {experiment} --out {out} --resume")
-    finally:
-        bar.close()
-        log.close()
-        ckpt.close()
 
-    frames, returns, _ = read_metrics(out)
-    per_member = final_metric(frames, returns)
-    per_member[[members.labels.index(label) for label in diverged]] = np.nan
+@dataclass
+class SavePolicy:
+    """When to checkpoint after a chunk: every `every` chunks but not within `min_seconds` of the last save;
+    always after the last chunk and at a stop."""
+
+    every: int
+    min_seconds: float
+    last_save: float
+    saves: int = 0
+
+    def due(self, chunk: int, last_chunk: int, now: float, stopping: bool) -> bool:
+        periodic = chunk % self.every == 0 and now - self.last_save >= self.min_seconds
+        return periodic or chunk == last_chunk or stopping
+
+    def saved(self, now: float) -> None:
+        self.last_save, self.saves = now, self.saves + 1
+
+
+def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverged: dict[str, int],
+              train_seconds: float) -> dict:
+    """The paper's metric per member (NaN: diverged) and per learning rate, the best rate, throughput."""
+    per_member = DivergenceTracker(members.labels, diverged).mask(final_metric(frames, returns))
     per_lr = {}
     for lr, lr_members in members.by_lr():
         m, se = mean_se(per_member[lr_members])
         per_lr[f"{lr:g}"] = {"return_mean": m, "return_se": se}
     best = max(per_lr, key=lambda k: np.nan_to_num(per_lr[k]["return_mean"], nan=-np.inf))
-    summary = {
-        "experiment": experiment,
+    return {
         "frames": int(frames[-1]),
-        "seeds": seeds,
+        "seeds": members.seeds,
         "lrs": list(members.lrs),
         "return_mean": per_lr[best]["return_mean"],
         "return_se": per_lr[best]["return_se"],
         "best_lr": float(best),
         "per_lr": per_lr,
         "return_per_member": dict(zip(members.labels, (float(x) for x in per_member), strict=True)),
-        "diverged": diverged,
+        "diverged": dict(diverged),
         "metric": "mean trial return over the last 1% of training; mean and s.e. over the seeds that did not diverge",
-        "env_steps_per_second": int(frames[-1]) * members.size / train_seconds,
-        "compile_seconds": compile_seconds,
+        "env_steps_per_second": int(frames[-1]) * members.size / train_seconds if train_seconds > 0 else math.nan,
         "train_seconds": train_seconds,
-        "host_seconds": host_seconds,
-        "checkpoints_saved": saves,
-        "wall_seconds": time.perf_counter() - wall_start,
-        "resumed_from_chunk": start_chunk if resume else None,
-        "code": code,
-        "jax_version": jax.__version__,
-        "device": device_name(),
-        "devices": len(device_list),
-        "cpu_count": os.cpu_count(),
     }
+
+
+class Progress(NamedTuple):
+    """What `progress_fn` receives after each chunk."""
+
+    chunk: int  # chunks done
+    num_chunks: int
+    frames: int  # per member, so far
+    total_frames: int
+    mean_return: float  # over members, of this chunk's finished trials (NaN: none finished)
+    env_steps_per_second: float
+    diverged: tuple[str, ...]  # members that went non-finite in this chunk
+
+
+class ProgressBar:
+    """A tqdm bar on stderr as a `progress_fn`; `note` writes a line above it."""
+
+    def __init__(self, desc: str, total: int, initial: int, enabled: bool = True):
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, initial=initial, unit="frames", disable=not enabled, dynamic_ncols=True,
+                        desc=desc, unit_scale=True)
+        self.shown = math.nan  # the latest chunk's return in which trials finished
+
+    def __call__(self, p: Progress) -> None:
+        self.shown = p.mean_return if math.isfinite(p.mean_return) else self.shown
+        self.bar.update(p.frames - self.bar.n)
+        self.bar.set_postfix(ret=f"{self.shown:.2f}", sps=f"{p.env_steps_per_second:,.0f}")
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def note(message: str) -> None:
+    """The default `log_fn`: one line on stderr, above a progress bar if there is one."""
+    from tqdm import tqdm
+
+    tqdm.write(message, file=sys.stderr)
+
+
+class StopSignals:
+    """SIGINT and SIGTERM. Before `armed` is set (nothing written yet) they raise KeyboardInterrupt; after,
+    the first sets `requested` (its name) for the loop to stop after the chunk in flight, a second raises."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self.armed, self.requested, self._previous = False, None, {}
+
+    def __enter__(self) -> StopSignals:
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self._previous = {s: signal.signal(s, self._handle) for s in self.SIGNALS}
+        return self
+
+    def _handle(self, signum, frame):
+        if not self.armed or self.requested:
+            raise KeyboardInterrupt
+        self.requested = signal.Signals(signum).name
+
+    def __exit__(self, *exc) -> bool:
+        for s, previous in self._previous.items():
+            signal.signal(s, previous)
+        return False
+
+
+# --- budget ----------------------------------------------------------------------------------------
+
+MAX_UPDATES = 2**31 - 1  # TrainState.update is int32
+
+
+def tree_bytes(tree) -> int:
+    return sum(math.prod(x.shape) * np.dtype(x.dtype).itemsize for x in jax.tree.leaves(tree))
+
+
+def memory_estimate(trainer, members: Members) -> tuple[int, int]:
+    """(state bytes, rollout bytes) of a run, for all members. The state is `trainer.init`'s (eval_shape, no
+    compute) plus two more copies of the parameters (an update's gradients and new parameters; the state is
+    donated); a rollout is num_steps x num_envs steps of about one env carry each (observation, recurrent state,
+    action, reward; not the simulator's state), counted three times (the trajectory, PPO's targets, the
+    minibatch activations). An estimate: XLA's buffers can differ."""
+    config = trainer.config
+    one = jax.eval_shape(trainer.init, jax.random.PRNGKey(0), config.lr)
+    state = tree_bytes(one) + 2 * tree_bytes(one.params)
+    per_env = tree_bytes(one.env._replace(trial_state=None)) / config.num_envs  # not the simulator's state
+    return members.size * state, int(3 * members.size * config.num_steps * config.num_envs * per_env)
+
+
+def device_memory(devices: list) -> int:
+    """Bytes of memory of `devices`: their allocators' limits, or the host's RAM for CPU devices."""
+    total = 0
+    for d in devices:
+        try:
+            limit = (d.memory_stats() or {}).get("bytes_limit")
+        except Exception:  # backends without memory statistics
+            limit = None
+        if limit is None:  # CPU devices share the host's memory
+            return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        total += int(limit)
+    return total
+
+
+def check_budget(trainer, members: Members, devices: list) -> None:
+    """RunError if the run's update count overflows or its memory estimate exceeds the devices' memory."""
+    config = trainer.config
+    if config.num_chunks * config.chunk_updates > MAX_UPDATES:
+        raise RunError(f"frames={config.frames:.3g} makes {config.num_updates:,} updates, more than a run can "
+                       f"count ({MAX_UPDATES:,}); ask for fewer frames")
+    state, rollout = memory_estimate(trainer, members)
+    have = device_memory(devices)
+    if state + rollout > have:
+        raise RunError(f"{members.size:,} members need about {(state + rollout) / 2**30:,.1f} GiB (state "
+                       f"{state / 2**30:,.1f} GiB + rollouts {rollout / 2**30:,.1f} GiB), more than the "
+                       f"{have / 2**30:,.1f} GiB of {len(devices)} {devices[0].platform} device(s); use fewer "
+                       f"--seeds/--lrs or num_envs")
+
+
+# --- the loop --------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Start:
+    """What a run starts from (read, nothing written): the state, its chunk, what the directory holds."""
+
+    state: object
+    chunk: int
+    damaged: list[int]  # newer checkpoints that failed verification, to set aside
+    replaces: bool  # `overwrite` of an existing run
+
+
+def _starting_state(out: Path, experiment: str, trainer, members: Members, rd, overwrite: bool,
+                    log_fn: Callable[[str], None]) -> _Start:
+    """Check the directory (fresh start) or find and verify its checkpoint and logs (resume), then build or
+    restore the state: reads only."""
+    init = jax.jit(jax.vmap(trainer.init))
+    if rd is None:
+        replaces = rundir.check_fresh(out, experiment, overwrite)
+        return _Start(init(*members.keys_and_lrs(trainer.config.seed)), 0, [], replaces)
+    step, damaged = rd.intact_step()
+    rundir.check_metrics_cover(out, step)
+    rundir.read_diverged(out, step)  # unreadable: refuse now, before compiling
+    state, step = rd.restore(init(*members.keys_and_lrs(trainer.config.seed)), step)
+    for line in rd.notes:
+        log_fn(line)
+    return _Start(state, step, damaged, False)
+
+
+@dataclass
+class _Loop:
+    """The state of a run's host loop between chunks."""
+
+    out: Path
+    experiment: str
+    config: Config
+    members: Members
+    state: object
+    chunk: int
+    chunk_fn: Callable
+    ckpt: object  # checkpoint.Checkpointer
+    log: object  # metrics_log.MetricsLog
+    tracker: DivergenceTracker
+    policy: SavePolicy
+    signals: StopSignals
+    progress_fn: Callable[[Progress], None]
+    log_fn: Callable[[str], None]
+    train_seconds: float = 0.0
+    host_seconds: float = 0.0  # logging + checkpointing between chunks
+    finite_fn: Callable = field(default=jax.jit(lambda s: _all_finite(s.params)))
+
+    def close(self) -> None:
+        self.log.close()
+        self.ckpt.close()
+
+
+def _open(out: Path, experiment: str, config: Config, members: Members, start: _Start, **loop) -> _Loop:
+    """The first writes of a run: archive what it replaces, set damaged checkpoints aside, write config.json,
+    truncate diverged.json, metrics.csv and TensorBoard to the starting chunk, open the checkpointer."""
+    from hyperjax.checkpoint import Checkpointer
+    from hyperjax.metrics_log import MetricsLog
+
+    if start.replaces:
+        loop["log_fn"](f"moved the previous run in {out} to {rundir.archive(out)}")
+    if start.damaged:
+        loop["log_fn"](f"moved damaged checkpoint(s) {', '.join(map(str, start.damaged))} to "
+                       f"{rundir.set_aside(out, start.damaged)}")
+    if not start.chunk:
+        rundir.write_config(out, experiment, members, config)
+    diverged = rundir.read_diverged(out, before_chunk=start.chunk)
+    if (out / rundir.DIVERGED).exists():  # a resume drops what the chunks it replays will record again
+        rundir.write_diverged(out, diverged)
+    log = MetricsLog(out, members.labels, keep_chunks=start.chunk, groups=members.lr_groups(),
+                     frames_per_chunk=config.chunk_updates * config.steps_per_update)
+    return _Loop(out, experiment, config, members, chunk=start.chunk, ckpt=Checkpointer(out / rundir.CHECKPOINTS),
+                 log=log, tracker=DivergenceTracker(members.labels, diverged),
+                 policy=SavePolicy(config.checkpoint_every, config.checkpoint_min_seconds, time.perf_counter()),
+                 train_seconds=log.last_train_seconds, **loop)
+
+
+def _record_divergence(lp: _Loop, new: list[str]) -> str | None:
+    """Name and record members that went non-finite in this chunk; the stop message if none is left."""
+    if not new:
+        return None
+    rundir.write_diverged(lp.out, lp.tracker.diverged)
+    if not lp.tracker.all_diverged:  # the others go on: vmapped members never mix
+        lp.log_fn(f"{', '.join(new)} diverged in chunk {lp.chunk} (non-finite loss or parameters): NaN returns "
+                  f"from here on; the other members go on")
+        return None
+    last = lp.ckpt.latest_step()
+    kept = (f"last good checkpoint: chunk {last} in {lp.out / rundir.CHECKPOINTS}" if last is not None
+            else "no checkpoint was written before it")
+    return (f"non-finite loss or parameters in chunk {lp.chunk} ({', '.join(new)}): every member has diverged; "
+            f"stopped; {kept}")
+
+
+def _run_chunks(lp: _Loop) -> str | None:
+    """Train chunk by chunk to the end; returns why training stopped early (every member diverged), or None.
+    RunInterrupted after a requested stop, once the chunk in flight is logged and checkpointed."""
+    config, size = lp.config, lp.members.size
+    frames_per_chunk = config.chunk_updates * config.steps_per_update
+    while lp.chunk < config.num_chunks:
+        t = time.perf_counter()
+        lp.state, metrics = lp.chunk_fn(lp.state)
+        metrics, params_finite = jax.device_get((metrics, lp.finite_fn(lp.state)))
+        dt = time.perf_counter() - t
+        lp.train_seconds += dt
+        t_host = time.perf_counter()
+        losses_finite = np.all([np.isfinite(np.asarray(metrics[k])) for k in METRIC_KEYS], axis=0)
+        new = lp.tracker.update(lp.chunk, losses_finite & params_finite)
+        stopped = _record_divergence(lp, new)
+        lp.chunk += 1
+        frames, sps = lp.chunk * frames_per_chunk, frames_per_chunk * size / dt
+        mean = lp.log.write(chunk=lp.chunk - 1, frames=frames, returns=lp.tracker.mask(chunk_returns(metrics)),
+                            metrics=metrics, sps=sps, train_seconds=lp.train_seconds)
+        lp.progress_fn(Progress(lp.chunk, config.num_chunks, frames, config.total_frames, mean, sps, tuple(new)))
+        if stopped:
+            return stopped
+        if lp.policy.due(lp.chunk, config.num_chunks, t_host, lp.signals.requested is not None):
+            lp.ckpt.save(lp.chunk, lp.state)
+            lp.policy.saved(time.perf_counter())
+        lp.host_seconds += time.perf_counter() - t_host
+        if lp.signals.requested and lp.chunk < config.num_chunks:
+            raise RunInterrupted(f"{lp.signals.requested}: stopped after chunk {lp.chunk} of {config.num_chunks}; "
+                                 f"checkpoint saved; continue with: hyperjax run {lp.experiment} --out {lp.out} "
+                                 f"--resume")
+    return None
+
+
+def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, devices: int) -> dict:
+    """Write summary.json (with `stopped`: why training ended early) and curve.png from what the loop logged;
+    returns the summary."""
+    frames, returns = np.asarray(lp.log.frames), np.asarray(lp.log.returns, dtype=float)
+    summary = {"experiment": lp.experiment,
+               **summarise(frames, returns, lp.members, lp.tracker.diverged, lp.train_seconds),
+               **timings, "host_seconds": lp.host_seconds, "checkpoints_saved": lp.policy.saves,
+               "resumed_from_chunk": start.chunk or None, "jax_version": jax.__version__,
+               "device": device_name(), "devices": devices, "cpu_count": os.cpu_count(),
+               **({"stopped": stopped} if stopped else {})}
+    rundir.write_json(lp.out / rundir.SUMMARY, summary)
+    plot_curve(lp.out, lp.experiment, frames, returns, lp.members)
+    return summary
+
+
+def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[float] | None = None,
+        resume: bool = False, overwrite: bool = False, progress: bool = True, devices: int | None = None,
+        progress_fn: Callable[[Progress], None] | None = None, log_fn: Callable[[str], None] = note) -> dict:
+    """Train `seeds` seeds (x `lrs`) of `config`, vmapped, into the run directory `out`, on the first `devices`
+    local devices (None: all; see parallel.py). `resume`: continue the run in `out` with its saved config.
+    `overwrite`: replace the run in `out`, moving it to a sibling first (rundir.archive). Everything is checked
+    and compiled before anything is written; `progress_fn` is called after each chunk (default: a progress
+    bar, if `progress`), `log_fn` with one-line notes. Raises RunError (nothing written if before training),
+    TrainingFailed (every member diverged, summary written), RunInterrupted (stopped, checkpoint saved)."""
+    from hyperjax import parallel
+
+    out, wall_start, code = Path(out), time.perf_counter(), code_version()
+    device_list = parallel.pick_devices(devices)
+    rd = rundir.load(out, experiment) if resume else None
+    config = rd.config if rd else config
+    members = rd.members if rd else Members(seeds, tuple(float(x) for x in (lrs or [config.lr])))
+    try:
+        trainer = make_train(config)
+    except ValueError as e:  # ConfigError included: a setting the trainer cannot build
+        raise RunError(" ".join(str(e).split())) from None
+    check_budget(trainer, members, device_list)
+    with StopSignals() as signals, rundir.Lock(out):
+        try:
+            start = _starting_state(out, experiment, trainer, members, rd, overwrite, log_fn)
+            t0 = time.perf_counter()
+            state, chunk_fn = parallel.sharded_chunk(trainer, start.state, device_list, members.size)
+            compile_seconds = time.perf_counter() - t0
+        except KeyboardInterrupt:
+            raise RunInterrupted(f"interrupted before training started; {out} is as it was") from None
+        bar = ProgressBar(experiment, config.total_frames, start.chunk * config.chunk_updates
+                          * config.steps_per_update, enabled=progress) if progress_fn is None else None
+        lp = _open(out, experiment, config, members, start, state=state, chunk_fn=chunk_fn, signals=signals,
+                   progress_fn=progress_fn or bar, log_fn=log_fn)
+        signals.armed = True
+        try:
+            stopped = _run_chunks(lp)
+        except KeyboardInterrupt:
+            raise RunInterrupted(f"interrupted during chunk {lp.chunk}; continue from its latest checkpoint with: "
+                                 f"hyperjax run {experiment} --out {out} --resume") from None
+        except OSError as e:
+            raise RunError(f"writing to {out} failed ({' '.join(str(e).split())}); continue from its latest "
+                           f"checkpoint with: hyperjax run {experiment} --out {out} --resume") from None
+        finally:
+            lp.close()
+            if bar is not None:
+                bar.close()
+        summary = _finish(lp, start, stopped, {"compile_seconds": compile_seconds, "wall_seconds": time.perf_counter()
+                                      - wall_start, "code": code}, len(device_list))
     if stopped:
-        summary["stopped"] = stopped
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    plot_curve(out, experiment, frames, returns, members)
-    if stopped:
-        raise RunError(stopped)
+        raise TrainingFailed(stopped)
     return summary
