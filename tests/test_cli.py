@@ -60,7 +60,7 @@ def test_console_script_is_installed():
 def test_run_shorter_than_a_trial_says_no_return(tmp_path, capsys):
     """A run that ends before any trial finishes has no return to report; the CLI says so instead of 'nan'."""
     args = ["run", "grid_rl2", "--frames", "20", "--quiet",
-            "--set", "num_envs=2", "num_steps=10", "updates_per_chunk=1"]
+            "--set", "num_envs=2", "num_steps=10", "num_minibatches=1", "updates_per_chunk=1"]
     assert main([*args, "--out", str(tmp_path / "run")]) == 0
     out = capsys.readouterr().out
     assert "no return: no member finished a trial" in out and "nan" not in out

@@ -262,7 +262,7 @@ def _play(trainer: Trainer, state: TrainState, tasks, key: jax.Array, steps: int
     policy's latent embedding at every step."""
     k_reset, k_steps = jax.random.split(key)
     env = trainer.reset_envs(k_reset, _batch_size(tasks), tasks)
-    transition, ts = trainer.play(state, env, k_steps, steps, greedy)
+    transition, ts, _ = trainer.play(state, env, k_steps, steps, greedy)
     in_trial = jnp.cumsum(ts.done, axis=0) - ts.done == 0  # up to and including the step that ends the first trial
     action = transition.action if trainer.trial.discrete else jnp.clip(transition.action, -1.0, 1.0)
     return {"obs": transition.x.obs, "next_obs": ts.next_obs, "action": action, "reward": ts.reward,

@@ -171,10 +171,12 @@ class Config:
 
         for f in fields(self):
             check_field(f, getattr(self, f.name), bad)
-        from hyperjax_envs.registry import names
+        from hyperjax_envs.registry import resolve
 
-        if ":" not in self.env and self.env not in names():  # "module:Factory" is resolved when made
-            bad("env", f"unknown environment; valid: {', '.join(names())}")
+        try:
+            resolve(self.env)  # a registered name, an entry point, or MODULE:FACTORY (imported here)
+        except ValueError as e:
+            raise ConfigError(f"invalid value for env: {e}") from None
         if self.init not in SCHEMES[self.architecture]:
             bad("init", f"{self.architecture} supports {', '.join(SCHEMES[self.architecture])}")
         if self.ppo_minibatch_samples > 0 and self.num_envs % self.minibatches:

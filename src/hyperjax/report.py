@@ -16,7 +16,7 @@ reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics
 
 from __future__ import annotations
 
-import json
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -59,7 +59,7 @@ class Run:
     config: dict
     summary: dict
     frames: np.ndarray  # (C,)
-    returns: np.ndarray  # (C, seeds): evaluation returns where the run evaluated, else training returns
+    returns: np.ndarray  # (C, seeds): the evaluation returns where the run evaluated, else the training returns
     per_seed: np.ndarray  # (seeds,) the metric per seed; NaN for a seed that diverged
 
     def cell(self, bold: bool) -> str:
@@ -72,41 +72,75 @@ class Run:
 
 
 def split_name(experiment: str) -> tuple[str, str] | None:
-    """'cheetah_dir_film_bias' -> ('cheetah_dir', 'film_bias'); None if no known env prefix."""
+    """'cheetah_dir_film_bias' -> ('cheetah_dir', 'film_bias'); a size-study name
+    'size_walker_bias_XL_h16' -> ('walker', 'bias_h16') (its base size is in its config); None if no known
+    env prefix."""
+    if experiment.startswith("size_"):
+        parts = split_name(experiment[len("size_"):])
+        if parts is None:
+            return None
+        env, rest = parts
+        method, _, tail = rest.partition("_")  # <arch>_<size>[_h<width>]
+        width = tail.partition("_")[2]
+        return env, method + (f"_{width}" if width else "")
     for env in sorted(ENVS, key=len, reverse=True):
         if experiment.startswith(env + "_"):
             return env, experiment[len(env) + 1:]
     return None
 
 
-def load_runs(root: Path) -> list[Run]:
-    """Every run under `root`, one `Run` per method: a run of several initialisation schemes (`--inits`) gives
-    one per scheme, named `<env>_<scheme>`. The metric and the curves are the evaluation returns where the run
-    evaluated (the paper's metric), else the training returns."""
-    from hyperjax.runner import read_metrics
+class ReportError(RuntimeError):
+    """A report that cannot be made; the message is one line for the user."""
 
-    runs = []
-    for summary_file in sorted(Path(root).rglob("summary.json")):
-        d = summary_file.parent
-        summary = json.loads(summary_file.read_text())
+
+def load_run(d: Path) -> list[Run]:
+    """The finished run in directory `d`, one `Run` per method: a run of several initialisation schemes
+    (`--inits`) gives one per scheme. Its metric and curves are the evaluation returns where it evaluated (the
+    paper's metric), else the training returns. [] for a sweep or an experiment outside Table 1's naming;
+    RunDirError (one line) if its files are unreadable."""
+    from hyperjax.rundir import RunDirError, read_config, read_json, read_metrics
+
+    summary = read_json(d / "summary.json")
+    try:
         if len(summary.get("lrs", [None])) > 1:
-            continue  # learning-rate sweeps are reported by their own summary
+            return []  # learning-rate sweeps are reported by their own summary
         parts = split_name(summary["experiment"])
         if parts is None:
+            return []
+        per_member = {str(k): float(x) for k, x in summary["return_per_member"].items()}
+        float(summary["frames"])
+    except (AttributeError, KeyError, TypeError, ValueError):
+        raise RunDirError(f"{d / 'summary.json'} is not a run summary (missing or ill-typed fields)") from None
+    frames, returns, labels = read_metrics(d, prefix="eval_return_")
+    if not returns.shape[1]:
+        frames, returns, labels = read_metrics(d)
+    if set(labels) != set(per_member):
+        raise RunDirError(f"{d}: metrics.csv's members ({', '.join(labels)}) are not summary.json's")
+    config, inits = read_config(d), summary.get("inits") or []
+    runs = []
+    for init in inits if len(inits) > 1 else [None]:
+        mine = [i for i, label in enumerate(labels) if init is None or label.startswith(f"{init}_seed_")]
+        method = parts[1] if init is None else {"film": f"film_{init}", "standard": f"standard_{init}"}.get(
+            config.get("architecture"), init)
+        runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=init or config.get("init")),
+                        summary, frames, returns[:, mine], np.asarray([per_member[labels[i]] for i in mine])))
+    return runs
+
+
+def load_runs(root: Path, warn=None) -> list[Run]:
+    """Every finished run under `root` with a Table 1 name; a run whose files are unreadable is skipped, with
+    a one-line `warn` (default: stderr)."""
+    from hyperjax.rundir import RunDirError
+
+    warn = warn or (lambda message: print(f"hyperjax: warning: {message}", file=sys.stderr))
+    runs = []
+    for summary_file in sorted(Path(root).rglob("summary.json")):
+        try:
+            run = load_run(summary_file.parent)
+        except (RunDirError, FileNotFoundError) as e:
+            warn(f"skipped {summary_file.parent}: {e}")
             continue
-        frames, returns, labels = read_metrics(d, prefix="eval_return_")
-        if not returns.shape[1]:
-            frames, returns, labels = read_metrics(d)
-        config = json.loads((d / "config.json").read_text())
-        per_member = summary["return_per_member"]
-        inits = summary.get("inits") or []
-        for init in (inits if len(inits) > 1 else [None]):
-            mine = [i for i, label in enumerate(labels) if init is None or label.startswith(f"{init}_seed_")]
-            method = parts[1] if init is None else {"film": f"film_{init}", "standard": f"standard_{init}"}.get(
-                config["architecture"], init)
-            per_seed = np.asarray([per_member[labels[i]] for i in mine], dtype=float)
-            runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=init or config["init"]),
-                            summary, frames, returns[:, mine], per_seed))
+        runs += run
     return runs
 
 
@@ -300,9 +334,17 @@ def report(root: Path, out: Path) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
+    root, out = Path(root), Path(out)
+    if not root.is_dir():
+        raise ReportError(f"{root} is not a folder of run directories")
+    if out.exists() and not out.is_dir():
+        raise ReportError(f"--out {out} is a file, not a folder")
+    if not any(root.rglob("summary.json")):
+        raise ReportError(f"no finished runs (summary.json) under {root}")
     runs = load_runs(root)
-    if not runs:
-        raise FileNotFoundError(f"no finished runs (summary.json) with a known experiment name under {root}")
+    if not any(r.method in METHOD_NAMES for r in runs):
+        raise ReportError(f"no Table 1 experiments (<env>_<method>, one learning rate) among the finished runs "
+                          f"under {root}")
     out.mkdir(parents=True, exist_ok=True)
     md, methods, envs, cells = table1(runs)
     (out / "table1.md").write_text("# Table 1: ours beside the paper\n\n" + md)

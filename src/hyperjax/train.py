@@ -335,25 +335,28 @@ class Trainer:
     # ------------------------------------------------------------ evaluation
     def play(self, state: TrainState, env: EnvCarry, key: jax.Array, steps: int, greedy: bool):
         """`steps` steps of the trials in `env` with `state`'s policy, tasks never resampled and nothing
-        learned: -> per step `(transition, TimeStep)`, leaves `(steps, n, ...)`."""
+        learned: -> per step `(transition, TimeStep, TrialState acted in)`, leaves `(steps, n, ...)`."""
 
         def step(env, k):
+            acted_in = env.trial_state
             env, _, (transition, _, ts) = self.env_step(state, env, state.encoder, k, greedy=greedy, learn=False)
-            return env, (transition, ts)
+            return env, (transition, ts, acted_in)
 
         return jax.lax.scan(step, env, jax.random.split(key, steps))[1]
 
-    def evaluate(self, state: TrainState, key: jax.Array | None = None) -> jax.Array:
-        """The return of one whole trial on each of `eval_tasks` fresh tasks, acting with the policy's mode and
-        the encoder running as in training, nothing learned -> `(eval_tasks,)`.
+    def evaluate(self, state: TrainState, key: jax.Array | None = None, tasks: int | None = None,
+                 greedy: bool = True) -> jax.Array:
+        """The return of one whole trial on each of `tasks` (default `eval_tasks`) fresh tasks, acting with the
+        policy's mode (`greedy`; else sampled actions) and the encoder running as in training, nothing learned
+        -> `(tasks,)`.
 
         The reference's metric (jacooba/hyper `utils/evaluation.py`): fresh tasks, every episode of the trial,
         deterministic actions, raw rewards. `key` defaults to a stream derived from the state's key without
         advancing it, so evaluating changes nothing that training computes."""
         key = jax.random.fold_in(state.key, EVAL_STREAM) if key is None else key
         k_reset, k_play = jax.random.split(key)
-        env = self.reset_envs(k_reset, self.config.eval_tasks)
-        _, ts = self.play(state, env, k_play, self.trial.max_trial_length, greedy=True)
+        env = self.reset_envs(k_reset, tasks or self.config.eval_tasks)
+        _, ts, _ = self.play(state, env, k_play, self.trial.max_trial_length, greedy=greedy)
         in_trial = jnp.cumsum(ts.done, axis=0) - ts.done == 0  # up to and including the step that ends the trial
         return jnp.sum(jnp.where(in_trial, ts.reward, 0.0), axis=0)
 
