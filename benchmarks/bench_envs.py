@@ -5,11 +5,14 @@ uniform random actions in [-1, 1]. Compile time (trace + XLA compile, via `.lowe
 reported separately from steady-state throughput (timed after one warm-up call, with
 `block_until_ready`, median of `--reps` calls). Modes:
 
+Every ours-mode runs once per `--model` (default: reference,brax, side by side in one call, so the
+before/after of the faithful models comes from one process on one machine):
+
   trial        ours through the meta-RL `Trial` wrapper (time limits, auto-reset with fresh reset
                noise every step, done flag, task resampling at trial boundaries): what training sees
   raw          ours, `env.step` only (no resets, no time limit): the wrapper's overhead is trial/raw
   brax         (--brax) `brax.envs.get_environment(robot, backend='mjx')`, `env.step` only, with
-               its solver options set to ours (equal physics; see envs/mujoco/base.py: only the
+               its solver options set to those of our model="brax" (equal physics; only the
                cheetah/walker line-search cap differs from brax's default, 10 vs 50)
   brax_wrapped (--brax) the same wrapped with brax's training wrappers (EpisodeWrapper(200) +
                AutoResetWrapper, which resets to a cached first state): brax's analogue of `trial`
@@ -20,8 +23,9 @@ Differences in work that remain by design: ant/humanoid compute contact forces
 simulates a different model per env; `trial` draws fresh reset noise every step (the wrapper
 evaluates a reset each step and selects it where an episode ended).
 
-    python benchmarks/bench_envs.py                      # GPU defaults: 1024 4096 16384 envs
+    python benchmarks/bench_envs.py --modes raw          # GPU defaults: 1024 4096 16384 envs, both models
     python benchmarks/bench_envs.py --cpu-small --brax   # CPU: 16 and 128 envs, few steps
+    python benchmarks/bench_envs.py --model reference --tasks ant_dir --batch 16
     python benchmarks/bench_envs.py --tasks ant_dir --batch 4096 --steps 500 --json out.json
 """
 
@@ -57,12 +61,12 @@ def _scan_runner(step_fn, batch: int, action_dim: int, steps: int):
     return jax.jit(run, donate_argnums=donate)
 
 
-def build(mode: str, task: str, batch: int, steps: int, key):
+def build(mode: str, task: str, batch: int, steps: int, key, model: str = "reference"):
     """(initial batched state, jitted runner, action_dim) for one mode."""
     if mode in ("trial", "raw"):
         from hyperjax_envs import Trial, make
 
-        env = make(task)
+        env = make(task, model=model)
         keys = jax.random.split(key, batch)
         if mode == "trial":
             trial = Trial(env)
@@ -89,7 +93,7 @@ def build(mode: str, task: str, batch: int, steps: int, key):
     if mode != "brax_default":  # equal physics: our solver options
         from hyperjax_envs import make
 
-        opt = make(task).compiled.mx.opt
+        opt = make(task, model="brax").compiled.mx.opt
         env.unwrapped.sys = env.sys.tree_replace(
             {
                 "opt.solver": opt.solver,
@@ -117,9 +121,9 @@ def build(mode: str, task: str, batch: int, steps: int, key):
     return state, _scan_runner(step_fn, batch, env.action_size, steps)
 
 
-def bench(mode, task, batch, steps, reps, seed=0):
+def bench(mode, task, batch, steps, reps, seed=0, model="reference"):
     key = jax.random.PRNGKey(seed)
-    state, runner = build(mode, task, batch, steps, key)
+    state, runner = build(mode, task, batch, steps, key, model)
     jax.block_until_ready(state)
     t0 = time.perf_counter()
     compiled = runner.lower(state, key).compile()
@@ -136,6 +140,7 @@ def bench(mode, task, batch, steps, reps, seed=0):
     t = statistics.median(times)
     return dict(
         mode=mode,
+        model=model if mode in ("trial", "raw") else "brax-env",
         task=task,
         batch=batch,
         steps=steps,
@@ -151,6 +156,11 @@ def bench(mode, task, batch, steps, reps, seed=0):
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--tasks", nargs="+", default=TASKS, choices=TASKS)
+    p.add_argument(
+        "--model",
+        default="reference,brax",
+        help="comma-separated models of our tasks (reference = the default, faithful; brax = brax's XMLs)",
+    )
     p.add_argument("--batch", nargs="+", type=int, default=None, help="batch sizes (envs)")
     p.add_argument("--steps", type=int, default=None, help="steps per timed call")
     p.add_argument("--reps", type=int, default=None, help="timed calls (median reported)")
@@ -162,6 +172,15 @@ def main(argv=None):
     p.add_argument("--stat", choices=["median", "best"], default="median", help="timed-call statistic for 'vs raw'")
     p.add_argument("--json", default=None, help="write all results to this file")
     args = p.parse_args(argv)
+    from hyperjax_envs.mujoco.base import MODELS
+
+    models = [m.strip() for m in args.model.split(",") if m.strip()]
+    bad = [m for m in models if m not in MODELS]
+    if bad or not models:
+        print(
+            f"bench_envs: unknown --model {','.join(bad) or args.model!r}; valid: {', '.join(MODELS)}", file=sys.stderr
+        )
+        return 2
 
     small = args.cpu_small or jax.default_backend() == "cpu"
     batches = args.batch or ([16, 128] if small else [1024, 4096, 16384])
@@ -181,12 +200,18 @@ def main(argv=None):
     from hyperjax_envs import make
 
     for task in args.tasks:
-        e = make(task)
-        print(
-            f"  {task}: solver {e.solver} iterations {e.iterations} ls_iterations {e.ls_iterations} "
-            f"eulerdamp {e.eulerdamp} frame_skip {e.frame_skip} dt {e.dt:g}"
-        )
-    header = f"{'task':<14}{'mode':<14}{'batch':>7}{'compile s':>11}{'steps/s':>12}{'best':>12}{'vs raw':>8}"
+        for model in models:
+            e = make(task, model=model)
+            p_, m_ = e.physics, e.compiled.mj
+            integrator = mujoco.mjtIntegrator(m_.opt.integrator).name.removeprefix("mjINT_").lower()
+            print(
+                f"  {task} [{model}]: {p_.source}/{p_.xml} {integrator} timestep {m_.opt.timestep:g} "
+                f"solver {p_.solver} iterations {p_.iterations} ls_iterations {p_.ls_iterations} "
+                f"eulerdamp {p_.eulerdamp} frame_skip {e.frame_skip} dt {e.dt:g}"
+            )
+    header = (
+        f"{'task':<14}{'model':<11}{'mode':<14}{'batch':>7}{'compile s':>11}{'steps/s':>12}{'best':>12}{'vs raw':>8}"
+    )
     print(
         "(env steps per second = batch * steps / time: median and best of the timed calls; "
         f"'vs raw' = {args.stat} over ours without the wrapper)"
@@ -194,31 +219,38 @@ def main(argv=None):
     print(header)
     print("-" * len(header))
     results = []
+    # (task, batch) -> [(model, mode)]: each model's own modes; brax's envs once (they have no model)
+    runs = [(m, mode) for m in models for mode in modes if mode in ("trial", "raw")]
+    runs += [("brax-env", mode) for mode in modes if mode not in ("trial", "raw")]
     for task in args.tasks:
         for batch in batches:
-            raw_sps = None
-            for mode in modes:
+            raw_sps = {}
+            for model, mode in runs:
                 try:
-                    res = bench(mode, task, batch, steps, reps)
+                    res = bench(mode, task, batch, steps, reps, model=model if model in MODELS else "brax")
                 except Exception as e:  # keep going (e.g. brax not importable on this machine)
-                    print(f"{task:<14}{mode:<14}{batch:>7}   failed: {type(e).__name__}: {e}", flush=True)
+                    print(f"{task:<14}{model:<11}{mode:<14}{batch:>7}   failed: {type(e).__name__}: {e}", flush=True)
                     continue
                 results.append(res)
                 stat = res["steps_per_s" if args.stat == "median" else "best_steps_per_s"]
                 if mode == "raw":
-                    raw_sps = stat
-                ratio = "" if mode == "raw" or raw_sps is None else f"{stat / raw_sps:.2f}"
+                    raw_sps[model] = stat
+                # relative to ours-raw of the same model; brax's envs relative to our model="brax"
+                ref = raw_sps.get(model if model in MODELS else "brax")
+                ratio = "" if mode == "raw" or ref is None else f"{stat / ref:.2f}"
                 flag = "" if res["finite"] else "  (non-finite rewards)"
                 print(
-                    f"{task:<14}{mode:<14}{batch:>7}{res['compile_s']:>11.1f}{res['steps_per_s']:>12,.0f}"
+                    f"{task:<14}{model:<11}{mode:<14}{batch:>7}{res['compile_s']:>11.1f}{res['steps_per_s']:>12,.0f}"
                     f"{res['best_steps_per_s']:>12,.0f}{ratio:>8}{flag}",
                     flush=True,
                 )
     if args.json:
-        meta = dict(jax=jax.__version__, backend=jax.default_backend(), device=dev.device_kind, argv=sys.argv[1:])
+        meta = dict(
+            jax=jax.__version__, backend=jax.default_backend(), device=dev.device_kind, models=models, argv=sys.argv[1:]
+        )
         with open(args.json, "w") as f:
             json.dump(dict(meta=meta, results=results), f, indent=1)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -4,9 +4,11 @@ As VariBAD's `AntDirEnv`, including its quirk: the sampled "direction" -1.0 / +1
 *angle* in radians, so the goal directions are (cos 1, +-sin 1), not forward/backward. Set
 `forward_backward=True` for the intended x-axis fwd/bwd task (angle 0 or pi).
 
-* model: brax's copy of gym's ant.xml (timestep 0.01), frame_skip 5, dt = 0.05 s; brax's copy only
-  lets the four feet collide with the floor;
-* reward: (torso_xy_after - torso_xy_before) / dt . (cos angle, sin angle) - 0.5 ||a||^2
+* model (`model="reference"`): gym's ant.xml (RK4, timestep 0.01, every geom collides with the floor,
+  margin 0.01), frame_skip 5, dt = 0.05 s; `model="brax"`: brax's copy (Euler, only four added foot
+  spheres collide) with brax's fast solver setting (see `base`);
+* reward: (torso_xy_after - torso_xy_before) / dt . (cos angle, sin angle) - 0.5 ||a||^2 (a the raw,
+  unclipped action, as VariBAD's env receives it)
   - 0.5e-3 * sum(clip(cfrc_ext, -1, 1)^2) + 1, with torso_xy = xpos['torso'][:2] read after
   mj_step as gym/mujoco-py does (the forward pass at the start of the last substep) and cfrc_ext
   the contact forces of that forward pass (`mjx.rne_postconstraint`, what MuJoCo 1.5 computed);
@@ -14,8 +16,8 @@ As VariBAD's `AntDirEnv`, including its quirk: the sampled "direction" -1.0 / +1
 * termination: unless all of qpos, qvel are finite and 0.2 <= torso z (qpos[2]) <= 1.0;
 * reset: qpos0 + U(-0.1, 0.1) (quaternion not renormalised, as gym), qvel 0.1 * N(0, 1).
 
-Actions in [-1, 1] (clipped) map to the ctrlrange [-1, 1]. Solver settings: see `base` (brax's mjx
-ant: Newton, 1 iteration, 4 line-search iterations, EULERDAMP disabled).
+Actions: any real vector; the simulator sees it clipped to the ctrlrange [-1, 1]. Solver settings:
+`base.PHYSICS`.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class AntDirTask(NamedTuple):
 
 @dataclass(frozen=True)
 class AntDir(base.MjxTask):
+    robot = "ant"
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 5
@@ -43,15 +46,17 @@ class AntDir(base.MjxTask):
     healthy_reward: float = 1.0
     healthy_z_range: tuple[float, float] = (0.2, 1.0)
     reset_noise_scale: float = 0.1
-    solver: str = "newton"
-    iterations: int = 1
-    ls_iterations: int = 4
-    eulerdamp: bool = False
+    model: str = "reference"  # "reference" (gym's ant) | "brax" (brax's ant, for speed studies)
+    solver: str | None = None  # None: the model's setting (base.PHYSICS)
+    iterations: int | None = None
+    ls_iterations: int | None = None
+    eulerdamp: bool | None = None
+    integrator: str | None = None
+    cone: str | None = None
 
     obs_dim: int = 27
     action_dim: int = 8
     discrete: bool = False
-    xml: str = "ant.xml"
 
     def sample_task(self, key: jax.Array) -> AntDirTask:
         sign = jnp.where(jax.random.bernoulli(key), 1.0, -1.0)
@@ -71,8 +76,8 @@ class AntDir(base.MjxTask):
     def step(self, key: jax.Array, state: base.MjxState, action: jax.Array):
         del key
         c = self.compiled
-        a = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
-        d = base.simulate(c.mx, c.data0, state, base.scale_action(c, a), self.frame_skip)
+        a = base.ctrl_of(c, action)  # ctrlrange [-1, 1]: the raw action itself
+        d = base.simulate(c.mx, c.data0, state, a, self.frame_skip)
         track = d.xpos[1, :2]
         direction = jnp.stack([jnp.cos(state.task.angle), jnp.sin(state.task.angle)])
         forward = jnp.dot((track - state.track) / self.dt, direction)

@@ -5,48 +5,36 @@ settings; the compiled `mjx.Model` is built once per distinct setting (cached, s
 stays hashable and closes over jitted functions) and every env method is a pure function of
 (key, state, action).
 
-Models
-    The MJCF files are the gym models as shipped inside the installed brax package
-    (`brax/envs/assets/*.xml`), read via `importlib.resources`; nothing is copied into this repo.
-    Timesteps in those files equal gym's (cheetah 0.01, walker 0.002, ant 0.01, humanoid 0.003).
-    brax's copies differ from gym's in collision filtering, fewer geoms touch the floor (ant and
-    humanoid: only the feet; walker: torso and feet; cheetah: head, thighs and feet, not torso and
-    shins), which keeps MJX's contact work small; and brax's walker2d.xml dropped the rootz joint's
-    `ref`, shifting qpos[1] by 1.25 (handled in `walker_params`).
+Models (the task field `model`)
+    "reference" (default): the models VariBAD simulated, shipped in `assets/` (see
+        assets/PROVENANCE.md): gym's ant.xml, half_cheetah.xml, humanoid.xml as gymnasium ships them,
+        and VariBAD's rand-params walker2d.xml converted to local coordinates. Each XML's own
+        integrator, timestep, contact filtering and margins are kept. Solver: the XML's, except
+        where MJX lacks it (humanoid.xml asks for PGS; MJX implements CG and Newton only, so Newton);
+        iteration caps per `PHYSICS` (chosen to agree with native MuJoCo on contact steps; tested in
+        tests/test_mujoco_physics.py).
+    "brax": brax's copies of the gym models (`brax/envs/assets/*.xml`, read from the installed brax)
+        with the fast settings brax's `backend='mjx'` envs use, for speed studies. These are other
+        robots: Euler everywhere, only the feet (ant, humanoid) or a few geoms collide, humanoid
+        condim 3 and no margin, walker at 0.002 s per physics step.
 
-Solver settings (the deliberate choice)
-    Start from what brax's own `backend='mjx'` env of the same robot uses (brax's ant.py /
-    humanoid.py override `opt.solver/iterations/ls_iterations/disableflags` for mjx; half_cheetah.py
-    / walker2d.py keep the XML's `<option iterations="4"/>` and MuJoCo's defaults), with one change:
+    The per-robot settings are in `PHYSICS`; every entry can be overridden through the task's
+    fields (`solver`, `iterations`, `ls_iterations`, `eulerdamp`, `integrator`, `cone`; None = the
+    model's).
 
-    ============ ======== ========== ============================ ===========================
-    robot        solver   iterations ls_iterations                EULERDAMP (implicit damping)
-    ============ ======== ========== ============================ ===========================
-    half_cheetah Newton   4          10 (brax: 50, the default)   on (MuJoCo default)
-    walker2d     Newton   4          10 (brax: 50, the default)   on (MuJoCo default)
-    ant          Newton   1          4                            disabled
-    humanoid     Newton   1          4                            disabled
-    ============ ======== ========== ============================ ===========================
+    What MJX (JAX implementation, mujoco-mjx 3.17) does not reproduce: PGS (humanoid; Newton
+    instead), and the tangent directions of its capsule-plane contact frames differ from MuJoCo's,
+    which changes friction under pyramidal cones (all four XMLs use MuJoCo's default pyramidal
+    cone). On the ant, whose legs are diagonal capsules, one env step that touches down can differ
+    from native MuJoCo by a few tenths in qvel; with elliptic cones on both sides (`cone="elliptic"`,
+    where the frame's orientation does not matter) the same steps agree to float32 precision. The
+    tests measure and bound both (tests/test_mujoco_physics.py).
 
-    Why 10 line-search iterations instead of 50 for cheetah/walker: under `vmap` MJX's solver and
-    line-search `while_loop`s run until the slowest env of the batch stops, so the cap is paid
-    by everyone; 10 made the vmapped cheetah ~3x faster on CPU (128 envs), and the physics is the
-    same: from states of random-action trajectories with contacts, one env step at ls 10 agrees
-    with native MuJoCo at brax's ls 50 to <= 1.2e-5 relative in qvel (tests/test_mujoco_tasks.py
-    checks this). We keep 4 iterations and implicit damping for them: brax's ant/humanoid setting
-    (1 iteration, 4 line-search iterations, EULERDAMP off) would make the vmapped cheetah another
-    ~3-4x faster (~10x over brax's cheetah setting) but changes its physics: one-step qvel
-    differences relative to max |qvel| up to ~30 % on the cheetah's contact-free steps (from
-    dropping implicit damping) and ~70 % on its contact steps, ~90 % for the walker; the
-    reference ran converged MuJoCo. For ant and humanoid we keep brax's fast setting, which brax
-    trains with; its contact solves are not converged (touch-down steps differ from a converged
-    solve, and from native MuJoCo at the same setting, by up to ~20 % in qvel; contact-free steps
-    agree to float32 precision). Every setting is a field of the task dataclasses
-    (`solver, iterations, ls_iterations, eulerdamp`), e.g. `make("ant_dir", iterations=4,
-    ls_iterations=10)` for converged contacts (tested against native MuJoCo); the benchmark runs brax's env at
-    exactly our settings (`brax.envs...sys.tree_replace`), so ours-vs-brax compares
-    implementations at equal physics. Euler integration and pyramidal cones as in brax (XML /
-    MuJoCo defaults).
+Actions
+    Tasks accept any real action (the policy's unclipped Gaussian sample, as VariBAD passes it to its
+    envs). `ctrl_of` maps it affinely from [-1, 1] to the actuators' ctrlrange without clipping (the
+    value VariBAD's envs write into `data.ctrl` and charge control cost on); `clip_ctrl` clamps it to
+    the ctrlrange for the simulator, as MuJoCo does for limited actuators.
 
 State and the "lagged" quantities
     The env state holds only the dynamic MuJoCo state that `mjx.step` reads (qpos, qvel,
@@ -56,25 +44,22 @@ State and the "lagged" quantities
     `lax.scan`, and keeps only those arrays: the trial wrapper's per-leaf `where` (auto-reset) then
     touches a few dozen floats per env instead of a whole `mjx.Data`.
 
-    Like gym with mujoco-py (and gymnasium), quantities that come out of MuJoCo's forward pass
-    (`xpos`, `xipos`, `cinert`, `cvel`, `qfrc_actuator`, `cfrc_ext`) are read after `mj_step`, i.e.
-    they belong to the forward pass at the start of the last substep (one substep behind qpos).
-    We reproduce that exactly: after the last `mjx.step` the Data still holds that forward pass,
-    and `mjx.rne_postconstraint` (which fills `cfrc_ext`, as mj_forward did in MuJoCo 1.31/1.50,
-    which VariBAD's README prescribes; MuJoCo >= 2.0 skips it unless a sensor needs it) is run on it
-    once per env step where a task needs contact forces.
+    Like gym with mujoco-py, quantities that come out of MuJoCo's forward pass (`xpos`, `xipos`,
+    `cinert`, `cvel`, `qfrc_actuator`, `cfrc_ext`) are read after `mj_step`, i.e. they belong to the
+    forward pass at the start of the last substep (for RK4, the forward pass at the state the last
+    substep started from). After the last `mjx.step` the Data still holds that forward pass, and
+    `mjx.rne_postconstraint` (which fills `cfrc_ext`, as mj_forward did in MuJoCo 1.31/1.50, which
+    VariBAD's README prescribes) is run on it once per env step where a task needs contact forces.
 
-Cholesky on the CPU
-    MJX factorises small dense matrices with `jax.scipy.linalg.cho_factor` (the mass matrix, the
-    Newton solver's Hessian, the implicit-damping system), and one `mjx.step` can run two of them
-    at once. jaxlib 0.10's CPU Cholesky (LAPACK potrf) splits a large batch over XLA's intra-op
-    thread pool and blocks its pool thread until the pieces are done; with as many factorisations
-    in flight as the pool has threads (two on a 2-core machine), no thread is left to run the
-    pieces and the process hangs for good (seen: a vmapped cheetah step at 1024+ envs on 2 cores).
-    So on the CPU this module lowers Cholesky to XLA's own `stablehlo.cholesky` op, which XLA
-    expands into plain loops (`use_xla_cholesky_on_cpu`). Its price on a 2-core CPU: 23-30% of
-    the cheetah's raw physics throughput at 128-512 envs, ~12% of a whole `cheetah_dir_bias` run
-    at 256 envs (BENCHMARKS.md). The GPU keeps cuSOLVER.
+Cholesky on the CPU (scoped to the envs' physics)
+    MJX factorises small dense matrices with `jax.scipy.linalg.cho_factor`. jaxlib 0.10's CPU
+    Cholesky (LAPACK potrf) splits a large batch over XLA's intra-op thread pool and blocks its pool
+    thread until the pieces are done; with as many factorisations in flight as the pool has threads
+    (two on a 2-core machine) the process hangs (seen: a vmapped cheetah step at 1024+ envs on 2
+    cores). So the CPU lowering rule of `cholesky_p` is replaced by one that emits XLA's own
+    `stablehlo.cholesky` op for equations traced inside `physics_scope()` (an XLA-metadata context;
+    every MJX call of these tasks runs inside it) and defers to jaxlib's own CPU lowering for every
+    other Cholesky in the process. The GPU keeps cuSOLVER.
 """
 
 from __future__ import annotations
@@ -82,6 +67,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import importlib.resources
+import pathlib
 import warnings
 from typing import Any, NamedTuple
 
@@ -89,30 +75,88 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
+from jax._src.interpreters import mlir as _mlir_internal
+from jax.experimental.xla_metadata import set_xla_metadata
 from jax.interpreters import mlir
 from jaxlib.mlir import ir
 from jaxlib.mlir.dialects import stablehlo
 from mujoco import mjx
 
-# Where brax keeps the gym MJCF files (brax is a dependency of the project; only its assets are used).
-ASSETS = importlib.resources.files("brax") / "envs" / "assets"
+MODELS = ("reference", "brax")
+# the reference models, shipped with this package (assets/PROVENANCE.md)
+ASSETS = pathlib.Path(__file__).resolve().parent / "assets"
+# brax's copies of the gym models (brax is a dependency; only its assets are used)
+BRAX_ASSETS = importlib.resources.files("brax") / "envs" / "assets"
 
 _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
+_INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4}
+_CONES = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+
+PHYSICS_SCOPE = "hyperjax_mjx_physics"  # the XLA-metadata key that marks the envs' physics
 
 
-def use_xla_cholesky_on_cpu() -> None:
-    """Lower `jax.lax.linalg.cholesky_p` on the CPU to XLA's Cholesky op instead of jaxlib's LAPACK
-    call, whose batch fan-out can deadlock XLA's CPU thread pool (module docstring). Applies to the
-    whole process from import on; other platforms are untouched."""
-
-    def lower(ctx, x):
-        del ctx
-        return [stablehlo.cholesky(x, lower=ir.BoolAttr.get(True))]
-
-    mlir.register_lowering(jax.lax.linalg.cholesky_p, lower, platform="cpu")
+def physics_scope():
+    """A context whose traced operations carry the XLA metadata `PHYSICS_SCOPE`; Cholesky
+    factorisations traced in it lower to XLA's op on the CPU (module docstring)."""
+    return set_xla_metadata(**{PHYSICS_SCOPE: "1"})
 
 
-use_xla_cholesky_on_cpu()
+def _install_scoped_cpu_cholesky() -> None:
+    """Register a CPU lowering of `cholesky_p` that uses `stablehlo.cholesky` inside `PHYSICS_SCOPE`
+    and jaxlib's own CPU rule elsewhere (idempotent)."""
+    prim = jax.lax.linalg.cholesky_p
+    entry = _mlir_internal._platform_specific_lowerings["cpu"].get(prim)
+    if entry is None or getattr(entry.rule, "_hyperjax_scoped", False):
+        return
+    default = entry.rule
+
+    def lower(ctx, x, **params):
+        metadata = getattr(ctx.jaxpr_eqn_ctx, "xla_metadata", None) or {}
+        if PHYSICS_SCOPE in metadata:
+            return [stablehlo.cholesky(x, lower=ir.BoolAttr.get(True))]
+        return default(ctx, x, **params)
+
+    lower._hyperjax_scoped = True
+    mlir.register_lowering(prim, lower, platform="cpu")
+
+
+_install_scoped_cpu_cholesky()
+
+
+class Physics(NamedTuple):
+    """One robot's model and solver options under one `model` choice."""
+
+    source: str  # "reference" (assets/) or "brax" (brax's assets)
+    xml: str
+    solver: str  # "newton" | "cg"
+    iterations: int
+    ls_iterations: int
+    eulerdamp: bool  # implicit damping in Euler steps (MuJoCo's default: on)
+    integrator: str | None  # "euler" | "rk4"; None: the XML's own
+    cone: str | None = None  # "pyramidal" | "elliptic"; None: the XML's own
+
+
+# Reference: the XML's integrator and options, except the iteration caps: 10 Newton / 10 line-search
+# iterations, where the XMLs have MuJoCo's 100 / 50 (humanoid: 50). Under vmap every env pays for the
+# batch's slowest solve, and in float32 MJX's solver rarely meets MuJoCo's tolerance, so it runs to the
+# cap; at 10 / 10 one env step agrees with native MuJoCo at the XML's own caps
+# (tests/test_mujoco_physics.py, which states the tolerances). brax: what brax's backend='mjx' env of the robot
+# uses (brax's ant.py / humanoid.py override solver options; half_cheetah.py / walker2d.py keep the
+# XML's `iterations="4"`), with a line-search cap of 10 for cheetah/walker (same physics).
+PHYSICS: dict[tuple[str, str], Physics] = {
+    ("half_cheetah", "reference"): Physics("reference", "half_cheetah.xml", "newton", 10, 10, True, None),
+    ("walker2d", "reference"): Physics("reference", "walker2d_varibad.xml", "newton", 10, 10, True, None),
+    ("ant", "reference"): Physics("reference", "ant.xml", "newton", 10, 10, True, None),
+    ("humanoid", "reference"): Physics("reference", "humanoid.xml", "newton", 10, 10, True, None),
+    ("half_cheetah", "brax"): Physics("brax", "half_cheetah.xml", "newton", 4, 10, True, None),
+    ("walker2d", "brax"): Physics("brax", "walker2d.xml", "newton", 4, 10, True, None),
+    ("ant", "brax"): Physics("brax", "ant.xml", "newton", 1, 4, False, None),
+    ("humanoid", "brax"): Physics("brax", "humanoid.xml", "newton", 1, 4, False, None),
+}
+
+
+def xml_path(physics: Physics) -> str:
+    return str((ASSETS if physics.source == "reference" else BRAX_ASSETS) / physics.xml)
 
 
 class MjxState(NamedTuple):
@@ -147,14 +191,18 @@ def quiet_mujoco_compiler():
         mujoco.set_mju_user_warning(previous)
 
 
-def mj_model(xml: str, solver: str, iterations: int, ls_iterations: int, eulerdamp: bool) -> mujoco.MjModel:
-    """A fresh native `MjModel` with the given solver options (the one `compiled` puts on device)."""
+def mj_model(physics: Physics) -> mujoco.MjModel:
+    """A fresh native `MjModel` with the given options (the one `compiled` puts on device)."""
     with quiet_mujoco_compiler():
-        m = mujoco.MjModel.from_xml_path(str(ASSETS / xml))
-    m.opt.solver = _SOLVERS[solver]
-    m.opt.iterations = iterations
-    m.opt.ls_iterations = ls_iterations
-    if eulerdamp:
+        m = mujoco.MjModel.from_xml_path(xml_path(physics))
+    m.opt.solver = _SOLVERS[physics.solver]
+    m.opt.iterations = physics.iterations
+    m.opt.ls_iterations = physics.ls_iterations
+    if physics.integrator is not None:
+        m.opt.integrator = _INTEGRATORS[physics.integrator]
+    if physics.cone is not None:
+        m.opt.cone = _CONES[physics.cone]
+    if physics.eulerdamp:
         m.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
     else:
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_EULERDAMP)
@@ -174,9 +222,9 @@ class Compiled(NamedTuple):
 
 
 @functools.cache
-def compiled(xml: str, solver: str, iterations: int, ls_iterations: int, eulerdamp: bool) -> Compiled:
+def compiled(physics: Physics) -> Compiled:
     """Build (once per distinct setting) the MJX model and an `mjx.Data` template for it."""
-    m = mj_model(xml, solver, iterations, ls_iterations, eulerdamp)
+    m = mj_model(physics)
     with jax.ensure_compile_time_eval():  # first use may happen inside a trace: build concrete arrays
         mx = mjx.put_model(m, impl="jax")
         data0 = mjx.make_data(mx)
@@ -185,34 +233,63 @@ def compiled(xml: str, solver: str, iterations: int, ls_iterations: int, eulerda
 
 
 class MjxTask:
-    """What every MJX task dataclass shares: its compiled model (from the fields xml, solver,
-    iterations, ls_iterations, eulerdamp) and its control timestep (frame_skip physics steps)."""
+    """What every MJX task dataclass shares. Subclasses define the class attribute `robot` and the
+    fields `model` ("reference" | "brax"), `frame_skip` and the overrides `solver`, `iterations`,
+    `ls_iterations`, `eulerdamp`, `integrator`, `cone` (None: the model's setting from `PHYSICS`)."""
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise ValueError(f"unknown model {self.model!r} for {type(self).__name__}; valid: {', '.join(MODELS)}")
+        if self.solver is not None and self.solver not in _SOLVERS:
+            raise ValueError(f"unknown solver {self.solver!r}; MJX implements: {', '.join(_SOLVERS)}")
+        if self.integrator is not None and self.integrator not in _INTEGRATORS:
+            raise ValueError(f"unknown integrator {self.integrator!r}; valid: {', '.join(_INTEGRATORS)}")
+        if self.cone is not None and self.cone not in _CONES:
+            raise ValueError(f"unknown cone {self.cone!r}; valid: {', '.join(_CONES)}")
+
+    @property
+    def physics(self) -> Physics:
+        """The resolved model and options: `PHYSICS[robot, model]` with this task's overrides."""
+        p = PHYSICS[self.robot, self.model]
+        fields = ("solver", "iterations", "ls_iterations", "eulerdamp", "integrator", "cone")
+        over = {f: getattr(self, f) for f in fields}
+        return p._replace(**{f: v for f, v in over.items() if v is not None})
 
     @property
     def compiled(self) -> Compiled:
-        return compiled(self.xml, self.solver, self.iterations, self.ls_iterations, self.eulerdamp)
+        return compiled(self.physics)
 
     @property
     def dt(self) -> float:
         return self.compiled.timestep * self.frame_skip
 
 
-def scale_action(c: Compiled, action: jax.Array) -> jax.Array:
-    """[-1, 1] (clipped) -> the actuators' ctrlrange."""
-    a = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
+def ctrl_of(c: Compiled, action: jax.Array) -> jax.Array:
+    """The affine map [-1, 1] -> ctrlrange applied to the raw (unclipped) action: what the reference
+    writes into `data.ctrl` and charges control cost on."""
+    a = action.astype(jnp.float32)
     return c.ctrl_lo + (a + 1.0) * (0.5 * (c.ctrl_hi - c.ctrl_lo))
 
 
+def clip_ctrl(c: Compiled, ctrl: jax.Array) -> jax.Array:
+    """The ctrl the simulator applies: clamped to the actuators' ctrlrange (MuJoCo's ctrllimited)."""
+    return jnp.clip(ctrl, c.ctrl_lo, c.ctrl_hi)
+
+
 def simulate(mx: mjx.Model, data0: mjx.Data, state: MjxState, ctrl: jax.Array, frame_skip: int) -> mjx.Data:
-    """`frame_skip` MuJoCo steps from `state` under constant `ctrl`; returns the final Data."""
-    d = data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart, ctrl=ctrl)
-    d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None, length=frame_skip)
+    """`frame_skip` MuJoCo steps from `state` under constant `ctrl` (clamped here to the ctrlrange);
+    returns the final Data."""
+    with physics_scope():
+        ctrl = jnp.clip(ctrl, mx.actuator_ctrlrange[:, 0], mx.actuator_ctrlrange[:, 1])
+        d = data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart, ctrl=ctrl)
+        d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None, length=frame_skip)
     return d
 
 
 def cfrc_ext(mx: mjx.Model, d: mjx.Data) -> jax.Array:
     """(nbody, 6) external (contact) forces of the Data's forward pass, as MuJoCo's rnePostConstraint."""
-    return mjx.rne_postconstraint(mx, d)._impl.cfrc_ext
+    with physics_scope():
+        return mjx.rne_postconstraint(mx, d)._impl.cfrc_ext
 
 
 def reset_qpos_qvel(key: jax.Array, qpos0: np.ndarray, nv: int, scale: float, vel_noise: str):

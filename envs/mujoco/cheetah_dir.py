@@ -2,17 +2,19 @@
 
 As VariBAD's `HalfCheetahDirEnv` (gym HalfCheetah-v2 dynamics):
 
-* model: brax's copy of gym's half_cheetah.xml (timestep 0.01), frame_skip 5, dt = 0.05 s;
-* reward: direction * (x_after - x_before) / dt - 0.05 * ||a||^2, x = qpos[0] (root slide joint);
+* model (`model="reference"`): gym's half_cheetah.xml (Euler, timestep 0.01, every body part can touch
+  the floor), frame_skip 5, dt = 0.05 s; `model="brax"`: brax's copy (torso and shins cannot touch
+  the floor) with brax's solver setting (see `base`);
+* reward: direction * (x_after - x_before) / dt - 0.05 * ||a||^2, x = qpos[0] (root slide joint),
+  a the raw (unclipped) action;
 * observation (20): qpos[1:] (8), qvel (9), torso body position xpos['torso'] (3) — VariBAD's
   HalfCheetahEnv appends `get_body_com("torso")` (which is xpos, read after mj_step, i.e. from the
   forward pass at the start of the last substep). `include_torso_pos=False` gives gym's 17-d obs;
 * no termination; reset: qpos0 + U(-0.1, 0.1), qvel 0.1 * N(0, 1) (gym);
 * task: direction = +1 or -1 with probability 1/2 each.
 
-Actions in [-1, 1] (clipped) map to the ctrlrange [-1, 1]. Solver settings: see `base` (brax's mjx
-cheetah setting but 10 line-search iterations instead of 50: Newton, 4 iterations, implicit Euler
-damping on).
+Actions: any real vector; the simulator sees it clipped to the ctrlrange [-1, 1]. Solver settings:
+`base.PHYSICS`.
 """
 
 from __future__ import annotations
@@ -34,20 +36,23 @@ class CheetahDirTask(NamedTuple):
 
 @dataclass(frozen=True)
 class CheetahDir(base.MjxTask):
+    robot = "half_cheetah"
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 5
     ctrl_cost_weight: float = 0.05
     reset_noise_scale: float = 0.1
     include_torso_pos: bool = True
-    solver: str = "newton"
-    iterations: int = 4
-    ls_iterations: int = 10  # brax: 50; same physics, ~3x faster vmapped (see base)
-    eulerdamp: bool = True
+    model: str = "reference"  # "reference" (gym's half_cheetah) | "brax" (brax's copy, for speed studies)
+    solver: str | None = None  # None: the model's setting (base.PHYSICS)
+    iterations: int | None = None
+    ls_iterations: int | None = None
+    eulerdamp: bool | None = None
+    integrator: str | None = None
+    cone: str | None = None
 
     action_dim: int = 6
     discrete: bool = False
-    xml: str = "half_cheetah.xml"
 
     @property
     def obs_dim(self) -> int:
@@ -71,8 +76,8 @@ class CheetahDir(base.MjxTask):
     def step(self, key: jax.Array, state: base.MjxState, action: jax.Array):
         del key
         c = self.compiled
-        a = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
-        d = base.simulate(c.mx, c.data0, state, base.scale_action(c, a), self.frame_skip)
+        a = base.ctrl_of(c, action)  # ctrlrange [-1, 1]: the raw action itself
+        d = base.simulate(c.mx, c.data0, state, a, self.frame_skip)
         velocity = (d.qpos[0] - state.qpos[0]) / self.dt
         reward = state.task.direction * velocity - self.ctrl_cost_weight * jnp.sum(a * a)
         new = base.from_data(d, state.track, state.task)

@@ -2,10 +2,13 @@
 
 As VariBAD's `HumanoidDirEnv` (from PEARL; gym Humanoid-v2 dynamics and observation):
 
-* model: brax's copy of gym's humanoid.xml (timestep 0.003), frame_skip 5, dt = 0.015 s; brax's
-  copy only lets the feet collide with the floor;
-* actions in [-1, 1] (clipped) are rescaled to the ctrlrange [-0.4, 0.4] (the reference's
-  `action_scale`); costs use the rescaled ctrl;
+* model (`model="reference"`): gym's humanoid.xml (RK4, timestep 0.003, every geom collides, self-
+  collisions included, condim 1 between body parts, margin 0.001); the XML asks for PGS with 50
+  iterations, which MJX lacks, so Newton (`base.PHYSICS`); frame_skip 5, dt = 0.015 s.
+  `model="brax"`: brax's copy (Euler, only the feet collide, condim 3) with brax's fast setting;
+* actions (any real vector) are mapped affinely from [-1, 1] to the ctrlrange [-0.4, 0.4] (the
+  reference's `action_scale`) without clipping: the control cost uses that value (VariBAD writes the
+  unclipped sample into `data.ctrl`), the simulator sees it clipped to the ctrlrange;
 * reward: 0.25 * (cos, sin)(angle) . (com_xy_after - com_xy_before) / opt.timestep
   - 0.1 ||ctrl||^2 - min(0.5e-6 * sum(cfrc_ext^2), 10) + 5. The centre of mass is the
   body_mass-weighted mean of `xipos` (the reference's `mass_center`), read after mj_step like
@@ -21,8 +24,7 @@ As VariBAD's `HumanoidDirEnv` (from PEARL; gym Humanoid-v2 dynamics and observat
   much cheaper than a full `mjx.forward`, which matters because the trial wrapper evaluates a reset
   every step. (The tests check this against native `mj_forward` + `mj_rnePostConstraint`.)
 
-Solver settings: see `base` (brax's mjx humanoid: Newton, 1 iteration, 4 line-search iterations,
-EULERDAMP disabled).
+Solver settings: `base.PHYSICS`.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ class HumanoidDirTask(NamedTuple):
 
 @dataclass(frozen=True)
 class HumanoidDir(base.MjxTask):
+    robot = "humanoid"
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 5
@@ -52,15 +55,17 @@ class HumanoidDir(base.MjxTask):
     healthy_reward: float = 5.0
     healthy_z_range: tuple[float, float] = (1.0, 2.0)
     reset_noise_scale: float = 1e-2
-    solver: str = "newton"
-    iterations: int = 1
-    ls_iterations: int = 4
-    eulerdamp: bool = False
+    model: str = "reference"  # "reference" (gym's humanoid) | "brax" (brax's copy, for speed studies)
+    solver: str | None = None  # None: the model's setting (base.PHYSICS)
+    iterations: int | None = None
+    ls_iterations: int | None = None
+    eulerdamp: bool | None = None
+    integrator: str | None = None
+    cone: str | None = None
 
     obs_dim: int = 376
     action_dim: int = 17
     discrete: bool = False
-    xml: str = "humanoid.xml"
 
     def sample_task(self, key: jax.Array) -> HumanoidDirTask:
         return HumanoidDirTask(jax.random.uniform(key, (), jnp.float32, 0.0, 2.0 * jnp.pi))
@@ -86,7 +91,7 @@ class HumanoidDir(base.MjxTask):
     def step(self, key: jax.Array, state: base.MjxState, action: jax.Array):
         del key
         c = self.compiled
-        ctrl = base.scale_action(c, action)
+        ctrl = base.ctrl_of(c, action)  # unclipped: the cost's ctrl; simulate clips it
         d = base.simulate(c.mx, c.data0, state, ctrl, self.frame_skip)
         com = self._com_xy(d)
         direction = jnp.stack([jnp.cos(state.task.angle), jnp.sin(state.task.angle)])

@@ -10,22 +10,21 @@ vmapped batch simulates a different model per env with one compiled program and 
 never recompiles. As in the reference (which sets `model.body_mass` etc. without `mj_setConst`),
 derived constants such as `body_invweight0` / `dof_invweight0` keep their default-model values.
 
-* model: brax's copy of gym's walker2d.xml (timestep 0.002), frame_skip 4, dt = 0.008 s. (VariBAD
-  passes 5 to `RandomEnv.__init__`, which ignores it and calls `MujocoEnv.__init__(file, 4)`, so the
-  reference's frame_skip is 4 too; its older walker2d.xml from rand_param_envs uses RK4 with
-  timestep 0.004, i.e. dt = 0.016 s. We keep gym-v2's/brax's XML and Euler; `frame_skip=8` would
-  match the reference's dt.)
-* reward: (x_after - x_before) / dt + 1 - 1e-3 ||a||^2, x = qpos[0];
-* observation (17): qpos[1:] (8), clip(qvel, -10, 10) (9), in gym's qpos convention: brax's XML
-  dropped the rootz joint's `ref="1.25"`, so there qpos[1] = torso height - 1.25; we add the
-  offset back (`height_offset`, derived from the model), so obs[0] is the torso height as in gym
-  (brax's walker does the same by substituting the torso's z);
+* model (`model="reference"`): VariBAD's rand_param_envs walker2d.xml converted to local
+  coordinates (assets/PROVENANCE.md): RK4, timestep 0.004, frame_skip 4, dt = 0.016 s (VariBAD
+  passes 5 to `RandomEnv.__init__`, which ignores it and calls `MujocoEnv.__init__(file, 4)`).
+  `model="brax"`: brax's copy of gym-v2's walker2d.xml (Euler, timestep 0.002, dt = 0.008 s, half
+  the time per step) with brax's solver setting;
+* reward: (x_after - x_before) / dt + 1 - 1e-3 ||a||^2, x = qpos[0], a the raw (unclipped) action;
+* observation (17): qpos[1:] (8), clip(qvel, -10, 10) (9), in gym's qpos convention (qpos[1] =
+  torso height). brax's XML dropped the rootz joint's `ref="1.25"`, so there qpos[1] = torso
+  height - 1.25; `height_offset` (derived from the model: 0 for the reference, 1.25 for brax's)
+  adds it back;
 * termination: unless 0.8 < height < 2.0 and -1 < angle < 1, (height, angle) = gym's qpos[1:3];
 * reset: qpos0 + U(-0.005, 0.005), qvel U(-0.005, 0.005).
 
-Actions in [-1, 1] (clipped) map to the ctrlrange [-1, 1]. Solver settings: see `base` (brax's mjx
-walker2d setting but 10 line-search iterations instead of 50: Newton, 4 iterations, implicit
-Euler damping on).
+Actions: any real vector; the simulator sees it clipped to the ctrlrange [-1, 1]. Solver settings:
+`base.PHYSICS`.
 """
 
 from __future__ import annotations
@@ -50,6 +49,7 @@ class WalkerParamsTask(NamedTuple):
 
 @dataclass(frozen=True)
 class WalkerParams(base.MjxTask):
+    robot = "walker2d"
     episode_length: int = 200
     episodes_per_trial: int = 2
     frame_skip: int = 4
@@ -61,15 +61,17 @@ class WalkerParams(base.MjxTask):
     healthy_z_range: tuple[float, float] = (0.8, 2.0)
     healthy_angle_range: tuple[float, float] = (-1.0, 1.0)
     reset_noise_scale: float = 5e-3
-    solver: str = "newton"
-    iterations: int = 4
-    ls_iterations: int = 10  # brax: 50; same physics, ~3x faster vmapped (see base)
-    eulerdamp: bool = True
+    model: str = "reference"  # "reference" (VariBAD's walker) | "brax" (brax's copy, for speed studies)
+    solver: str | None = None  # None: the model's setting (base.PHYSICS)
+    iterations: int | None = None
+    ls_iterations: int | None = None
+    eulerdamp: bool | None = None
+    integrator: str | None = None
+    cone: str | None = None
 
     obs_dim: int = 17
     action_dim: int = 6
     discrete: bool = False
-    xml: str = "walker2d.xml"
 
     def default_task(self) -> WalkerParamsTask:
         """The unmodified model's values (all multipliers 1)."""
@@ -88,13 +90,13 @@ class WalkerParams(base.MjxTask):
             )
         )
 
-    def model(self, task: WalkerParamsTask):
+    def task_model(self, task: WalkerParamsTask):
         """The shared mjx.Model with this task's four arrays substituted (no recompilation)."""
         return self.compiled.mx.replace(**task._asdict())
 
     @property
     def height_offset(self) -> float:
-        """gym's qpos[1] (torso height) minus this model's qpos[1]: 1.25 for brax's walker2d.xml."""
+        """gym's qpos[1] (torso height) minus this model's qpos[1]: 0 for the reference, 1.25 for brax's XML."""
         m = self.compiled.mj
         return float(m.body_pos[1, 2] - m.qpos0[1])
 
@@ -110,8 +112,8 @@ class WalkerParams(base.MjxTask):
     def step(self, key: jax.Array, state: base.MjxState, action: jax.Array):
         del key
         c = self.compiled
-        a = jnp.clip(action.astype(jnp.float32), -1.0, 1.0)
-        d = base.simulate(self.model(state.task), c.data0, state, base.scale_action(c, a), self.frame_skip)
+        a = base.ctrl_of(c, action)  # ctrlrange [-1, 1]: the raw action itself
+        d = base.simulate(self.task_model(state.task), c.data0, state, a, self.frame_skip)
         velocity = (d.qpos[0] - state.qpos[0]) / self.dt
         reward = velocity + self.healthy_reward - self.ctrl_cost_weight * jnp.sum(a * a)
         height, angle = d.qpos[1] + self.height_offset, d.qpos[2]
