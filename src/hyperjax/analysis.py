@@ -246,7 +246,7 @@ class Rollout(NamedTuple):
     tasks: Any  # the task pytree, leaves (B, ...)
     obs: np.ndarray  # (T, B, obs_dim) s_t the agent acted on (raw, with the episode-done flag)
     next_obs: np.ndarray  # (T, B, obs_dim) the state the step reached (before any episode reset)
-    action: np.ndarray  # (T, B) int or (T, B, A), what the env received
+    action: np.ndarray  # (T, B) int or (T, B, A), what the env received (Gaussian: the unclipped sample)
     reward: np.ndarray  # (T, B)
     episode_done: np.ndarray  # (T, B) bool
     in_trial: np.ndarray  # (T, B) bool: the step belongs to the first trial (MuJoCo terminations end it early)
@@ -264,8 +264,7 @@ def _play(trainer: Trainer, state: TrainState, tasks, key: jax.Array, steps: int
     env = trainer.reset_envs(k_reset, _batch_size(tasks), tasks)
     transition, ts, _ = trainer.play(state, env, k_steps, steps, greedy)
     in_trial = jnp.cumsum(ts.done, axis=0) - ts.done == 0  # up to and including the step that ends the first trial
-    action = transition.action if trainer.trial.discrete else jnp.clip(transition.action, -1.0, 1.0)
-    return {"obs": transition.x.obs, "next_obs": ts.next_obs, "action": action, "reward": ts.reward,
+    return {"obs": transition.x.obs, "next_obs": ts.next_obs, "action": transition.action, "reward": ts.reward,
             "episode_done": ts.episode_done, "in_trial": in_trial, "latent": transition.latent,
             "embedding": trainer.embedding(state, transition.x.obs, transition.latent)}
 

@@ -195,11 +195,12 @@ class Trainer:
         discrete = self.trial.discrete
         action = dist.mode(actor_out, discrete) if greedy else dist.sample(key, actor_out, log_std, discrete)
         logp = dist.log_prob(actor_out, log_std, action, discrete)
-        env_action = action if discrete else jnp.clip(action, -1.0, 1.0)
-        trial_state, ts = jax.vmap(partial(self.trial.step, resample_task=learn))(env.trial_state, env_action)
-        h = self.encoder.observe(encoder, h, env_action, ts.reward, ts.next_obs, ts.done)
+        # the sampled action itself, unclipped, as VariBAD: the task charges its control cost on it and clamps
+        # what the simulator sees; the encoder sees it too
+        trial_state, ts = jax.vmap(partial(self.trial.step, resample_task=learn))(env.trial_state, action)
+        h = self.encoder.observe(encoder, h, action, ts.reward, ts.next_obs, ts.done)
         if learn:
-            encoder = self.encoder.record(encoder, env.obs, env_action, ts.reward, ts.next_obs, ts.done)
+            encoder = self.encoder.record(encoder, env.obs, action, ts.reward, ts.next_obs, ts.done)
         new_env = EnvCarry(trial_state, ts.obs, _zero_where(ts.done, action), _zero_where(ts.done, ts.reward),
                            ts.done, h, discounted_return(env.discounted_return, ts.reward, ts.done, self.config.gamma),
                            _zero_where(ts.done, env.trial_return + ts.reward))
