@@ -15,11 +15,12 @@ SET    ?=
 
 RUN_ARGS := --seeds $(SEEDS) $(if $(FRAMES),--frames $(FRAMES)) $(if $(OUT),--out $(OUT)) $(if $(SET),--set $(SET))
 
-.PHONY: help install run list report test test-fast notebook notebook-check bench bench-gpu lint clean
+.PHONY: help install metaworld run list report test test-fast notebook notebook-check bench bench-gpu lint clean
 
 help:
 	@echo "make run [EXP=name] [SEEDS=n] [FRAMES=n] [OUT=dir] [SET=\"k=v ...\"]  train an experiment"
 	@echo "         (default: EXP=grid_bias FRAMES=2e6, the paper's method in a few minutes)"
+	@echo "make metaworld  install native Meta-World (optional; envs/metaworld/ and its tests use it)"
 	@echo "make list | test | test-fast | notebook [NOTEBOOK_RUN=dir] | notebook-check | bench | bench-gpu | lint | clean"
 
 $(BIN)/hyperjax: pyproject.toml
@@ -29,6 +30,15 @@ $(BIN)/hyperjax: pyproject.toml
 	@touch $@
 
 install: $(BIN)/hyperjax
+
+# Native Meta-World, the reference of envs/metaworld/ (tests skip without it): its pure deps through
+# the `metaworld` extra, then metaworld itself with --no-deps (it pins mujoco==3.3.0, which would
+# replace this project's MuJoCo 4; envs/metaworld/native.py shims the two incompatibilities)
+METAWORLD_VERSION ?= 3.1.1
+metaworld: install
+	$(BIN)/pip install -q -e ".[dev,metaworld]"
+	$(BIN)/pip install -q --no-deps "metaworld==$(METAWORLD_VERSION)"
+	$(BIN)/python -c "from hyperjax_envs.metaworld import native; native.apply_compat(); import metaworld"
 
 run: install
 	$(BIN)/hyperjax run $(EXP) $(RUN_ARGS)

@@ -1,0 +1,133 @@
+"""The Sawyer pick-place scene from the installed metaworld package, adapted to what MJX can collide.
+
+The MJCF (`metaworld/assets/sawyer_xyz/sawyer_pick_place_v3.xml`) and its meshes are read from the
+installed `metaworld` package (the `metaworld` extra); nothing is copied into this repository.
+
+`native_model()` is that scene as native Meta-World compiles it, with the MuJoCo-4 weld fix of
+`native.py` applied to `eq_data`.
+
+`mjx_model(...)` edits the compiled scene through `mujoco.MjSpec` where MJX's JAX collision code has
+no function for a geom pair of the scene (checked by `mjx.put_model`):
+
+* the puck `objGeom` is a cylinder (radius 0.02, half-height 0.02); MJX has no cylinder-box or
+  cylinder-mesh collision, and the finger pads, claws, table and walls are boxes. The cylinder keeps
+  its mass and inertia but stops colliding; a massless convex prism with `puck_sides` sides inscribed
+  in the same cylinder (same friction, condim, solref, solimp) collides in its place;
+* MJX implements no contact margin for mesh pairs; the four finger boxes (claws and pads) carry
+  `margin=0.001`, so with the puck now a mesh their margin is set to 0;
+* the Sawyer's `right_hand` mesh (6,693 vertices; the only other colliding mesh besides the inert
+  `right_l6`, whose contype/conaffinity match nothing) collides only if `hand_mesh_collision`.
+
+Solver options are Meta-World's (Newton, 50 iterations, 50 line-search iterations, elliptic cones,
+timestep 0.0025) unless `iterations` / `ls_iterations` say otherwise.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import os
+
+import mujoco
+import numpy as np
+
+SCENE = "sawyer_xyz/sawyer_pick_place_v3.xml"
+_WELD_DATA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
+FINGER_BOXES = ("rightclaw_it", "rightpad_geom", "leftclaw_it", "leftpad_geom")
+FINGER_BODIES = ("rightclaw", "rightpad", "leftclaw", "leftpad")
+HAND_INIT_POS = np.array([0.0, 0.6, 0.2])
+MOCAP_QUAT = np.array([1.0, 0.0, 1.0, 0.0])  # what Meta-World writes; MuJoCo normalises it
+FRAME_SKIP = 5
+HAND_RESET_STEPS = 50
+
+
+def scene_path() -> str:
+    """Path of the pick-place MJCF inside the installed metaworld package (ImportError without it).
+    Located with `importlib.util.find_spec`, which does not import (run) the package."""
+    found = importlib.util.find_spec("metaworld")
+    if found is None or not found.submodule_search_locations:
+        raise ImportError("ml1_pick_place needs the scene of the `metaworld` package: run `make metaworld`")
+    return os.path.join(found.submodule_search_locations[0], "assets", SCENE)
+
+
+def _fix_welds(m: mujoco.MjModel) -> mujoco.MjModel:
+    for i in range(m.neq):
+        if m.eq_type[i] == mujoco.mjtEq.mjEQ_WELD:
+            m.eq_data[i, : _WELD_DATA.size] = _WELD_DATA
+    return m
+
+
+def native_model() -> mujoco.MjModel:
+    """The scene exactly as native Meta-World compiles it (plus the weld fix)."""
+    return _fix_welds(mujoco.MjModel.from_xml_path(scene_path()))
+
+
+@functools.cache
+def mjx_model(
+    puck_sides: int,
+    hand_mesh_collision: bool,
+    wall_contacts: bool,
+    finger_table_contacts: bool,
+    iterations: int,
+    ls_iterations: int,
+) -> mujoco.MjModel:
+    """The scene with MJX-collidable geoms (module docstring). Cached: treat the result as read-only."""
+    spec = mujoco.MjSpec.from_file(scene_path())
+    puck = spec.geom("objGeom")
+    r, h = float(puck.size[0]), float(puck.size[1])
+    ang = 2.0 * np.pi * np.arange(puck_sides) / puck_sides
+    ring = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1)
+    verts = np.concatenate(
+        [np.hstack([ring, np.full((puck_sides, 1), -h)]), np.hstack([ring, np.full((puck_sides, 1), h)])]
+    )
+    mesh = spec.add_mesh()
+    mesh.name = "obj_prism"
+    mesh.uservert = verts.ravel().tolist()
+    prism = spec.body("obj").add_geom()
+    prism.name = "objGeom_prism"
+    prism.type = mujoco.mjtGeom.mjGEOM_MESH
+    prism.meshname = "obj_prism"
+    prism.pos, prism.quat = puck.pos, puck.quat
+    prism.friction, prism.condim = puck.friction, puck.condim
+    prism.solref, prism.solimp, prism.margin = puck.solref, puck.solimp, puck.margin
+    prism.mass = 0.0
+    prism.group = 3
+    puck.contype = puck.conaffinity = 0
+    for name in FINGER_BOXES:
+        spec.geom(name).margin = 0.0
+    # pairs that never touched in native scripted and random-action runs (floor under the table,
+    # fingers against walls or each other); MJX computes every candidate pair every step
+    excluded = [("obj", "world")] + [(f, b) for f in FINGER_BODIES for b in ("world", "RetainingWall")]
+    excluded += [(r, lft) for r in FINGER_BODIES[:2] for lft in FINGER_BODIES[2:]]
+    if not wall_contacts:
+        excluded.append(("obj", "RetainingWall"))
+    if not finger_table_contacts:
+        excluded += [(f, "tablelink") for f in FINGER_BODIES]
+    for b1, b2 in excluded:
+        ex = spec.add_exclude()
+        ex.bodyname1, ex.bodyname2 = b1, b2
+    m = _fix_welds(spec.compile())
+    if not hand_mesh_collision:
+        hand = m.body("right_hand").id
+        for g in range(m.ngeom):
+            if m.geom_bodyid[g] == hand and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+                m.geom_contype[g] = m.geom_conaffinity[g] = 0
+    m.opt.iterations = iterations
+    m.opt.ls_iterations = ls_iterations
+    return m
+
+
+def hand_reset(m: mujoco.MjModel) -> mujoco.MjData:
+    """Meta-World's `_reset_hand` from `mj_resetData`: 50 x (mocap to the initial hand position,
+    gripper opened, 5 MuJoCo steps). It does not depend on the task; the object rests at its
+    compiled position meanwhile. Returns the Data right after the last `mj_step` (kinematics one
+    substep behind, as Meta-World reads `init_tcp` there)."""
+    d = mujoco.MjData(m)
+    mujoco.mj_resetData(m, d)
+    mocap = m.body_mocapid[m.body("mocap").id]
+    for _ in range(HAND_RESET_STEPS):
+        d.mocap_pos[mocap] = HAND_INIT_POS
+        d.mocap_quat[mocap] = MOCAP_QUAT
+        d.ctrl[:] = [-1.0, 1.0]
+        mujoco.mj_step(m, d, nstep=FRAME_SKIP)
+    return d
