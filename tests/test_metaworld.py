@@ -1,0 +1,166 @@
+"""ML1 Pick-Place: the task variations, the native Meta-World shim, and the MJX port against native Meta-World.
+
+Tests that need native Meta-World (`make metaworld`) skip without it; the MJX env needs its scene too.
+"""
+
+import numpy as np
+import pytest
+from hyperjax_envs.metaworld import native, tasks
+
+needs_metaworld = pytest.mark.skipif(
+    not native.available(), reason="native Meta-World is not installed (make metaworld)"
+)
+
+
+def scripted_action(obs: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Meta-World's SawyerPickPlaceV3Policy, fed the goal that ML1 hides from the observation."""
+    from metaworld.policies import SawyerPickPlaceV3Policy
+
+    o = np.array(obs, np.float64)
+    o[-3:] = goal
+    return SawyerPickPlaceV3Policy().get_action(o)
+
+
+# --- task variations (no metaworld needed) ---
+
+
+def test_task_variations_follow_metaworlds_rule():
+    for split in ("train", "test"):
+        v = tasks.ml1_rand_vecs(0, split)
+        assert v.shape == (50, 6)
+        assert np.all(v >= tasks.PICK_PLACE_LOW) and np.all(v <= tasks.PICK_PLACE_HIGH)
+        assert np.all(np.linalg.norm(v[:, :2] - v[:, 3:5], axis=1) >= tasks.MIN_XY_DISTANCE)
+        assert len(np.unique(v, axis=0)) == 50
+    # train and test are disjoint draws (seed and seed + 1)
+    assert not np.any(np.all(tasks.ml1_rand_vecs(0, "train")[:, None] == tasks.ml1_rand_vecs(0, "test")[None], -1))
+
+
+@needs_metaworld
+@pytest.mark.parametrize("seed", [0, 11])
+def test_task_variations_equal_metaworld_ml1(seed):
+    for split in ("train", "test"):
+        _, mw_tasks = native.make_ml1(split, seed=seed)
+        np.testing.assert_array_equal(tasks.ml1_rand_vecs(seed, split), native.task_rand_vecs(mw_tasks))
+
+
+def test_quat_from_matrix_matches_scipy():
+    import jax
+    from hyperjax_envs.metaworld.pick_place import quat_from_matrix
+    from scipy.spatial.transform import Rotation
+
+    rots = Rotation.random(200, random_state=0)
+    # near-identity and near-180-degree rotations exercise every branch of the decision
+    extra = Rotation.from_rotvec(np.array([[1e-4, 0, 0], [np.pi - 1e-3, 0, 0], [0, np.pi, 0], [0, 0, 3.1]]))
+    mats = np.concatenate([rots.as_matrix(), extra.as_matrix()])
+    ours = np.asarray(jax.vmap(quat_from_matrix)(mats.astype(np.float32)))
+    np.testing.assert_allclose(ours, Rotation.from_matrix(mats).as_quat(), atol=2e-6)
+
+
+# --- native Meta-World under the shim ---
+
+
+@needs_metaworld
+def test_native_scripted_policy_succeeds_and_shim_contacts_match_loop():
+    env, mw_tasks = native.make_ml1("train", seed=0)
+    goals = native.task_rand_vecs(mw_tasks)[:, 3:]
+    touching_seen = 0
+    for i in (0, 1):
+        env.set_task(mw_tasks[i])
+        obs, _ = env.reset()
+        success = False
+        for _ in range(500):
+            obs, _, _, _, info = env.step(scripted_action(obs, goals[i]))
+            success |= info["success"] > 0
+            oid = env.data.geom("objGeom").id
+            shim = env.touching_object(oid)
+            assert shim == native.original_touching_object(env, oid)
+            touching_seen += shim
+        assert success, f"scripted policy failed on train task {i}"
+    assert touching_seen > 50  # the comparison covered grasping steps, not only empty contact sets
+
+
+@needs_metaworld
+def test_hand_reset_reproduces_native_reset():
+    from hyperjax_envs.metaworld import scene
+
+    env, mw_tasks = native.make_ml1("train", seed=0)
+    env.set_task(mw_tasks[3])
+    env.reset()
+    d = scene.hand_reset(scene.native_model())
+    np.testing.assert_array_equal(d.qpos[:9], env.data.qpos[:9])  # arm and gripper: bit-identical
+    np.testing.assert_array_equal(d.qpos[12:], env.data.qpos[12:])  # puck orientation at rest
+    np.testing.assert_array_equal(d.mocap_pos, env.data.mocap_pos)
+
+
+# --- MJX port against native Meta-World ---
+
+
+@pytest.fixture(scope="module")
+def mjx_env():
+    if not native.available():
+        pytest.skip("native Meta-World is not installed (make metaworld): the MJX scene comes from it")
+    from hyperjax_envs.metaworld.pick_place import ML1PickPlace
+
+    return ML1PickPlace()
+
+
+@pytest.mark.slow  # building the MJX model and compiling its kinematics: over a minute on 2 shared cores
+def test_mjx_reset_matches_native(mjx_env):
+    import jax
+
+    env, mw_tasks = native.make_ml1("test", seed=0)
+    ours = type(mjx_env)(split="test")
+    idx = np.arange(5)
+    _, obs = jax.jit(jax.vmap(ours.reset))(jax.random.split(jax.random.key(0), 5), jax.vmap(ours.task)(idx))
+    for k, i in enumerate(idx):
+        env.set_task(mw_tasks[i])
+        nobs, _ = env.reset()
+        # hand and gripper to float32 precision; the puck's resting tilt differs by ~1e-4 (prism vs cylinder)
+        np.testing.assert_allclose(np.asarray(obs[k]), nobs, atol=5e-4)
+        np.testing.assert_allclose(np.asarray(obs[k])[:4], nobs[:4], atol=2e-5)
+    assert np.all(np.asarray(obs)[:, -3:] == 0)  # goal hidden (ML1)
+
+
+@pytest.mark.slow
+def test_mjx_steps_match_native_under_scripted_and_random_actions(mjx_env):
+    """The same action sequences from the same initial state: native scripted-policy actions (a grasp
+    and lift) and uniform random actions, replayed open loop through MJX, two train tasks each."""
+    import jax
+    import jax.numpy as jnp
+
+    steps = 80
+    env, mw_tasks = native.make_ml1("train", seed=0)
+    goals = native.task_rand_vecs(mw_tasks)[:, 3:]
+    rng = np.random.default_rng(0)
+    cases = [(0, "scripted"), (1, "scripted"), (2, "random"), (3, "random")]
+    actions, n_obs, n_rew, n_succ = [], [], [], []
+    for i, kind in cases:
+        env.set_task(mw_tasks[i])
+        obs, _ = env.reset()
+        acts, os_, rs, ss = [], [], [], []
+        for _ in range(steps):
+            a = scripted_action(obs, goals[i]) if kind == "scripted" else rng.uniform(-1, 1, 4)
+            obs, r, _, _, info = env.step(a)
+            acts.append(a), os_.append(obs), rs.append(r), ss.append(info["success"] > 0)
+        actions.append(acts), n_obs.append(os_), n_rew.append(rs), n_succ.append(ss)
+    actions = jnp.asarray(np.array(actions, np.float32)).swapaxes(0, 1)  # (T, B, 4)
+
+    @jax.jit
+    def rollout(actions):
+        state, _ = jax.vmap(mjx_env.reset)(
+            jax.random.split(jax.random.key(0), len(cases)), jax.vmap(mjx_env.task)(jnp.array([c[0] for c in cases]))
+        )
+
+        def body(s, a):
+            s, o, r, _ = jax.vmap(mjx_env.step)(jax.random.split(jax.random.key(0), len(cases)), s, a)
+            return s, (o, r, jax.vmap(mjx_env.success)(s))
+
+        return jax.lax.scan(body, state, actions)[1]
+
+    obs, rew, succ = (np.asarray(x).swapaxes(0, 1) for x in rollout(actions))
+    n_obs, n_rew = np.array(n_obs), np.array(n_rew)
+    # hand, gripper, puck position and orientation of this and the previous step
+    np.testing.assert_allclose(obs, n_obs, atol=5e-3)
+    np.testing.assert_allclose(rew, n_rew, atol=2e-2 * np.abs(n_rew).max(axis=1, keepdims=True))
+    np.testing.assert_array_equal(succ, np.array(n_succ))
+    assert n_obs[0, -1, 6] > 0.04  # the scripted case really lifted the puck in these steps
