@@ -164,3 +164,18 @@ def test_mjx_steps_match_native_under_scripted_and_random_actions(mjx_env):
     np.testing.assert_allclose(rew, n_rew, atol=2e-2 * np.abs(n_rew).max(axis=1, keepdims=True))
     np.testing.assert_array_equal(succ, np.array(n_succ))
     assert n_obs[0, -1, 6] > 0.04  # the scripted case really lifted the puck in these steps
+
+
+@needs_metaworld
+def test_jax_scripted_policy_equals_metaworlds():
+    import jax
+    from hyperjax_envs.metaworld.scripted import pick_place_action
+
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-0.3, 0.3, (300, 39)) + np.r_[0, 0.6, 0.1, 0.5, 0, 0.65, 0.02, np.zeros(32)]
+    obs[:, 3] = rng.uniform(0.6, 0.9, 300)
+    obs[::3, 4:7] = obs[::3, :3] + rng.uniform(-0.03, 0.03, (100, 3))  # near the puck: every branch
+    goals = rng.uniform(-0.1, 0.3, (300, 3)) + np.r_[0, 0.8, 0]
+    ours = np.asarray(jax.vmap(pick_place_action)(obs.astype(np.float32), goals.astype(np.float32)))
+    theirs = np.stack([scripted_action(o, g) for o, g in zip(obs, goals, strict=True)])
+    np.testing.assert_allclose(ours, theirs, atol=1e-4)
