@@ -192,19 +192,19 @@ def one_line_error(path, match, **kw):
 
 
 def test_missing_or_incompatible_run_directories_fail_with_one_line(tiny_run, tmp_path):
-    one_line_error(tmp_path / "nowhere", "run directory .*nowhere does not exist")
+    one_line_error(tmp_path / "nowhere", r"nowhere is not a run directory \(it does not exist\)")
     (tmp_path / "file").write_text("x")
-    one_line_error(tmp_path / "file", "is a file, not a run directory")
+    one_line_error(tmp_path / "file", "is a file, not a directory")
     (tmp_path / "empty").mkdir()
     one_line_error(tmp_path / "empty", r"is not a run directory \(no config.json\)")
     no_ckpt = tmp_path / "no_ckpt"
     no_ckpt.mkdir()
     shutil.copy(tiny_run / "config.json", no_ckpt / "config.json")
-    one_line_error(no_ckpt, "has no checkpoint")
+    one_line_error(no_ckpt, "no checkpoint to resume in .*no_ckpt/checkpoints")
     one_line_error(copy_run(tiny_run, tmp_path / "bad_value", {"base_size": "XXXL"}),
                    "config.json is not a run config .*base_size")
     one_line_error(copy_run(tiny_run, tmp_path / "other_shape", {"gru_size": 24}),
-                   "checkpoint 3 in .* cannot be restored with the config in .*config.json .*shape")
+                   "checkpoint 3 in .* does not match .*config.json .*shape mismatch")
     available = ", ".join(map(str, checkpoint_steps(tiny_run)))
     one_line_error(tiny_run, f"no checkpoint at step 7 .*available: {available}$", step=7)
 

@@ -127,3 +127,22 @@ def test_embedding_layers_have_pytorch_default_init_and_the_gru_orthogonal_weigh
         np.testing.assert_allclose(gram, np.eye(gram.shape[0]), atol=1e-4, err_msg=gate)
         if "bias" in p:
             np.testing.assert_array_equal(np.asarray(p["bias"]), 0.0)
+
+
+# --- naive Kaiming stays finite ----------------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["cheetah_dir_kaiming", "ant_dir_kaiming"])
+def test_one_update_of_naive_kaiming_on_mujoco_stays_finite(name):
+    """Naive Kaiming generates base weights about fan-in times too large (its actor means reach tens), yet one
+    PPO update at a small batch on the CPU leaves every loss and parameter finite."""
+    from hyperjax import experiments
+    from hyperjax.config import apply_overrides
+
+    config = apply_overrides(experiments.get(name), ["num_envs=32", "frames=800", "updates_per_chunk=1"])
+    trainer = make_train(config)
+    state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
+    after, metrics = jax.jit(trainer.run_chunk)(state)
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree.leaves(after.params))
+    assert all(np.isfinite(float(metrics[k])) for k in ("policy_loss", "value_loss", "approx_kl", "entropy"))

@@ -31,17 +31,17 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax.agent import Agent, init_params, latent_size
-from hyperjax.config import SCHEMES, Config, ConfigError, from_dict
+from hyperjax.config import SCHEMES, Config, ConfigError
 from hyperjax.networks.base import BASE_SIZES, base_shapes, layer_names
 from hyperjax.networks.film import film_generate
 from hyperjax.networks.hypernetwork import generate
-from hyperjax.runner import Members, RunError, read_config, read_metrics
+from hyperjax.rundir import Members, RunDirError, read_metrics
 from hyperjax.train import Trainer, TrainState, make_train, make_trial
 
 FULL_PARAMS_LIMIT = 2**26  # floats (256 MB): `params="auto"` keeps full parameters up to this, else a summary
 
 
-class AnalysisError(RunError):
+class AnalysisError(RunDirError):
     """A run directory that cannot be analysed; the message is one line for the user."""
 
 
@@ -77,64 +77,21 @@ class Run:
         return jax.tree.map(lambda x: x[i], self.state)
 
 
-def _run_config(path: Path) -> tuple[str, Config, Members]:
-    try:
-        saved = read_config(path)
-    except RunError as e:
-        raise AnalysisError(str(e)) from None
-    try:
-        config = from_dict(saved).validate()
-        members = Members(int(saved["seeds"]), tuple(float(x) for x in saved["lrs"]), tuple(saved.get("inits") or ()))
-    except (ConfigError, KeyError, TypeError, ValueError) as e:
-        raise AnalysisError(f"{path / 'config.json'} is not a run config this hyperjax can use: "
-                            f"{_one_line(e)}") from None
-    return str(saved.get("experiment", "?")), config, members
-
-
 def load_run(path, step: int | None = None) -> Run:
-    """Load the run in directory `path` (what `hyperjax run --out` wrote): config.json and the checkpoint
-    at `step` (default: the latest), restored as `runner.run --resume` does."""
-    from hyperjax.checkpoint import Checkpointer, LayoutError
+    """Load the run in directory `path` (what `hyperjax run --out` wrote): its config.json and the checkpoint
+    at `step` (default: the newest intact one), restored by `rundir` as `hyperjax run --resume` does."""
+    from hyperjax.rundir import RunDirError, load
 
     path = Path(path)
-    if not path.exists():
-        raise AnalysisError(f"run directory {path} does not exist")
-    if not path.is_dir():
-        raise AnalysisError(f"{path} is a file, not a run directory")
-    experiment, config, members = _run_config(path)
-    ckpt_dir = path / "checkpoints"
-    if not ckpt_dir.is_dir() or not any(ckpt_dir.iterdir()):
-        raise AnalysisError(f"{path} has no checkpoint ({ckpt_dir} is missing or empty); "
-                            f"did the run stop before its first one?")
     try:
-        trainer = make_train(config)
+        rd = load(path)
+        trainer = make_train(rd.config, rd.members.inits)
+        state, step = rd.restore(step=step)
+    except RunDirError as e:
+        raise AnalysisError(str(e)) from None
     except (ConfigError, ValueError) as e:
         raise AnalysisError(f"{path / 'config.json'} cannot be built into a trainer: {_one_line(e)}") from None
-    ckpt = Checkpointer(ckpt_dir)
-    try:
-        steps = sorted(ckpt.manager.all_steps())
-        if not steps:
-            raise AnalysisError(f"{path} has no checkpoint ({ckpt_dir} holds no checkpoint steps)")
-        step = steps[-1] if step is None else int(step)
-        if step not in steps:
-            raise AnalysisError(f"no checkpoint at step {step} in {ckpt_dir}; available: "
-                                f"{', '.join(map(str, steps))}")
-        where = f"checkpoint {step} in {ckpt_dir}"
-        like = jax.eval_shape(jax.vmap(trainer.init), *members.keys_and_lrs(config.seed))
-        try:
-            state = ckpt.restore(like, step)
-        except LayoutError as e:
-            raise AnalysisError(str(e)) from None
-        except Exception as e:  # orbax raises many kinds: shapes that differ from the config, damaged files
-            raise AnalysisError(f"{where} cannot be restored with the config in {path / 'config.json'} "
-                                f"({type(e).__name__}: {_one_line(e, 100)})") from None
-        for saved, want in zip(jax.tree.leaves(state), jax.tree.leaves(like), strict=True):
-            if saved.shape != want.shape:
-                raise AnalysisError(f"{where} holds an array of shape {saved.shape} where the config in "
-                                    f"{path / 'config.json'} gives {want.shape}")
-    finally:
-        ckpt.close()
-    return Run(path, experiment, config, members, trainer, state, step)
+    return Run(path, rd.experiment, rd.config, rd.members, trainer, state, step)
 
 
 def learning_curve(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -144,7 +101,7 @@ def learning_curve(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
         raise AnalysisError(f"{path} has no metrics.csv; is it a run directory?")
     try:
         return read_metrics(path)
-    except (RunError, KeyError, ValueError) as e:
+    except (RunDirError, KeyError, ValueError) as e:
         raise AnalysisError(f"{path / 'metrics.csv'} is unreadable: {_one_line(e)}") from None
 
 
