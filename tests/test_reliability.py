@@ -135,7 +135,7 @@ def test_a_second_run_refuses_while_the_first_trains_and_sigterm_checkpoints(tmp
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "hyperjax.cli", "run", "grid_rl2", "--out", str(out), "--frames", "1e9",
            *CLI_TINY, "checkpoint_every=1000", "checkpoint_min_seconds=3600"]
-    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_DISABLE_MOST_OPTIMIZATIONS="1")  # as fast_compile
     first = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
     try:
         wait_for_rows(out, 2, first)

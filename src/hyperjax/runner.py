@@ -485,11 +485,11 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
             compile_seconds = time.perf_counter() - t0
         except KeyboardInterrupt:
             raise RunInterrupted(f"interrupted before training started; {out} is as it was") from None
+        signals.armed = True  # from here a signal stops after the first chunk: never half an archive
         bar = ProgressBar(experiment, config.total_frames, start.chunk * config.chunk_updates
                           * config.steps_per_update, enabled=progress) if progress_fn is None else None
         lp = _open(out, experiment, config, members, start, state=state, chunk_fn=chunk_fn, signals=signals,
                    progress_fn=progress_fn or bar, log_fn=log_fn)
-        signals.armed = True
         try:
             stopped = _run_chunks(lp)
         except KeyboardInterrupt:
