@@ -376,7 +376,6 @@ def test_report_out_at_a_file_exits_2(tmp_path, capsys):
     assert (tmp_path / "file").read_text() == "x"
 
 
-@pytest.mark.xfail(strict=True, reason="config ranges: integrator")
 @pytest.mark.parametrize("override", ["episodes_per_trial=-1", "clip_eps=-1", "entropy_coef=nan",
                                       "checkpoint_min_seconds=nan", "lr=inf"])
 def test_out_of_range_config_values_are_refused(override):
