@@ -7,7 +7,9 @@ function). Its three methods are pure:
     reset(key, task)                -> (state, obs)  state holds the task as data
     step(key, state, action)        -> (state, obs, reward, terminated)
 
-`step` never resets and knows nothing about time limits: the `Trial` wrapper counts steps,
+A task with a success criterion (Meta-World) also has `success(state) -> () bool`, and may take a `split`
+field ("train" | "test") choosing its training or held-out task variations. `step` never resets and knows
+nothing about time limits: the `Trial` wrapper counts steps,
 ends episodes at `episode_length` (or when `terminated`), auto-resets, and resamples the task
 only at trial boundaries. Shapes: obs `(obs_dim,)`, action `()` int32 when `discrete`, else
 `(action_dim,)` float32 in [-1, 1]; reward and terminated are scalars.
@@ -28,6 +30,7 @@ class TimeStep(NamedTuple):
     done: jax.Array  # () bool, the trial (meta-episode) ended: the task is resampled
     episode_done: jax.Array  # () bool, an episode ended (time limit or termination)
     next_obs: jax.Array  # (obs_dim [+1],) the state this transition really reached (before reset)
+    success: jax.Array  # () bool, the task's success criterion in that state (False for tasks without one)
 
 
 class Env(Protocol):

@@ -86,5 +86,6 @@ class Trial:
             done=trial_done,
             episode_done=episode_done,
             next_obs=self._obs(obs, episode_done),
+            success=self.env.success(env_state) if hasattr(self.env, "success") else jnp.bool_(False),
         )
         return new_state, step

@@ -7,12 +7,12 @@ is `PRESETS[preset](EXPERIMENTS[name])`.
 
 from __future__ import annotations
 
-from hyperjax_experiments import grid, grid_rl2, mujoco, size_study
+from hyperjax_experiments import grid, grid_rl2, metaworld, mujoco, size_study
 
 from hyperjax.config import Config
 
 EXPERIMENTS: dict[str, Config] = {}
-for _module in (grid, grid_rl2, mujoco, size_study):
+for _module in (grid, grid_rl2, mujoco, metaworld, size_study):
     for _name, _config in _module.EXPERIMENTS.items():
         if _name in EXPERIMENTS:
             raise ValueError(f"experiment {_name!r} defined twice")

@@ -44,9 +44,9 @@ def test_render_writes_an_animated_gif_of_one_trial(trained, tmp_path, capsys):
     assert main(["render", str(trained), "--out", str(out), "--task", "2", "--sample"]) == 0
     assert "60 frames" in capsys.readouterr().out  # one 4 x 15-step trial
     with Image.open(out) as gif:
-        assert gif.n_frames == 60
+        assert 1 < gif.n_frames <= 60  # Pillow merges consecutive equal frames (steps the agent stood still)
         first = np.asarray(gif.convert("RGB"))
-        gif.seek(59)
+        gif.seek(gif.n_frames - 1)
         last = np.asarray(gif.convert("RGB"))
     assert first.shape[2] == 3 and not np.array_equal(first, last)  # the agent moved
 

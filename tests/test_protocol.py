@@ -25,7 +25,7 @@ def test_greedy_evaluation_of_a_fixed_policy_equals_the_hand_computed_trial_retu
     params = jax.tree.map(lambda x: x, state.params)
     params["params"]["policy"]["actor"]["head"] = up  # argmax is always "up", whatever the input
     state = state._replace(params=params)
-    returns = np.asarray(jax.jit(trainer.evaluate)(state))
+    returns = np.asarray(jax.jit(trainer.evaluate)(state)["return"])
 
     k_reset, _ = jax.random.split(jax.random.fold_in(state.key, EVAL_STREAM))
     goals = np.asarray(trainer.reset_envs(k_reset, GRID.eval_tasks).trial_state.task.goal)
@@ -47,7 +47,7 @@ def test_evaluation_changes_no_training_parameter_and_runs_every_eval_every_upda
     np.testing.assert_array_equal(np.asarray(metrics_off["evals"]), [0, 0])
     assert np.all(np.isfinite(np.asarray(metrics_on["eval_return_sum"])))
     # every chunk's evaluation is the mean over eval_tasks trials of the chunk's final policy
-    final = np.asarray(jax.jit(on.evaluate)(state_on)).mean()
+    final = np.asarray(jax.jit(on.evaluate)(state_on)["return"]).mean()
     assert float(metrics_on["eval_return_sum"][-1]) == pytest.approx(final, rel=1e-5)
 
 

@@ -107,6 +107,9 @@ class Config:
     # --- evaluation (the paper's metric) ---
     eval_every: int = F(0, "eval", "updates between evaluations on fresh tasks; 0: none", lo=0)
     eval_tasks: int = F(16, "eval", "fresh tasks (one whole trial each) per evaluation and member", lo=1, hi=2**20)
+    eval_split: str = F("train", "eval", "task variations evaluated: the training ones, or held-out test ones "
+                        "(tasks with a split, e.g. Meta-World)", choices=("train", "test"))
+    eval_episodes: int = F(0, "eval", "episodes per evaluation trial; 0: as in training", lo=0, hi=1000)
 
     # --- host loop ---
     checkpoint_every: int = F(10, "run", "chunks between checkpoints ...", lo=1)

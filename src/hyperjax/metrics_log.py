@@ -62,20 +62,23 @@ class MetricsLog:
     Each metric of `AGGREGATES` is logged as its aggregate over members; `groups` ({name: its members, a slice
     or index list}, e.g. one per learning rate of a sweep) adds each one's aggregate over the group's members
     as columns `<metric>_<name>`. With `evaluation`, the evaluation return per member and its mean and s.e.
-    (`eval_return_*`) follow the training return's columns. `frames (C,)`, `returns (C, members)` and
-    `eval_returns` hold every logged row, kept and new. TensorBoard events of chunks >= `keep_chunks` are
-    purged (tensorboard's purge_step)."""
+    (`eval_return_*`) follow the training return's columns, and with `success` too the fraction of evaluation
+    episodes solved (`eval_success_*`). `frames (C,)` and `series[name] (C, members)` for each of `returns`,
+    `eval_returns`, `eval_success` hold every logged row, kept and new. TensorBoard events of chunks >=
+    `keep_chunks` are purged (tensorboard's purge_step)."""
 
     def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
                  groups: dict[str, slice | list[int]] | None = None, frames_per_chunk: int = 1,
-                 evaluation: bool = False):
+                 evaluation: bool = False, success: bool = False):
         self.groups = groups or {}
         self.labels = labels
         self.evaluation = evaluation
+        # the per-member series: column prefix of each (`<prefix>_mean`, `_se`, `_<member label>`)
+        self.prefixes = {"returns": "return", **({"eval_returns": "eval_return"} if evaluation else {}),
+                         **({"eval_success": "eval_success"} if evaluation and success else {})}
         self.metric_columns = list(AGGREGATES) + [f"{k}_{g}" for g in self.groups for k in AGGREGATES]
-        returns = lambda p: [f"{p}return_mean", f"{p}return_se"] + [f"{p}return_{x}" for x in labels]
-        self.columns = (["chunk", "frames"] + returns("") + (returns("eval_") if evaluation else [])
-                        + self.metric_columns + ["env_steps_per_second", "train_seconds"])
+        per_member = [f"{p}_{x}" for p in self.prefixes.values() for x in ("mean", "se", *labels)]
+        self.columns = ["chunk", "frames", *per_member, *self.metric_columns, "env_steps_per_second", "train_seconds"]
         path = Path(out) / "metrics.csv"
         rows = []
         if keep_chunks and path.exists():
@@ -83,8 +86,8 @@ class MetricsLog:
                 rows = [r for r in csv.DictReader(f) if int(r["chunk"]) < keep_chunks]
         self.last_train_seconds = float(rows[-1]["train_seconds"]) if rows else 0.0
         self.frames = [int(r["frames"]) for r in rows]
-        self.returns = [[float(r.get(f"return_{x}", "nan")) for x in labels] for r in rows]
-        self.eval_returns = [[float(r.get(f"eval_return_{x}", "nan")) for x in labels] for r in rows]
+        self.series = {name: [[float(r.get(f"{p}_{x}", "nan")) for x in labels] for r in rows]
+                       for name, p in self.prefixes.items()}
         self._file = open(path, "w", newline="")
         self._csv = csv.writer(self._file)
         self._csv.writerow(self.columns)
@@ -107,15 +110,19 @@ class MetricsLog:
                        for g, idx in self.groups.items() for k, agg in AGGREGATES.items()})
         return values
 
+    @property
+    def returns(self) -> list:
+        return self.series["returns"]
+
     def write(self, *, chunk: int, frames: int, returns: np.ndarray, metrics: dict, sps: float,
-              train_seconds: float, eval_returns: np.ndarray | None = None) -> float:
-        """Log one chunk; returns its mean over members of the evaluation return where the log has it, else of
-        the training return (NaN where there is none this chunk)."""
-        series = [("return", np.asarray(returns, dtype=float))]
-        if self.evaluation:
-            series.append(("eval_return", np.asarray(eval_returns, dtype=float)))
+              train_seconds: float, **evaluation: np.ndarray) -> float:
+        """Log one chunk (`evaluation`: `eval_returns=`, `eval_success=` per member where the log has them);
+        returns its mean over members of the evaluation return where the log has it, else of the training
+        return (NaN where there is none this chunk)."""
+        given = {"returns": returns, **evaluation}
+        series = [(name, prefix, np.asarray(given[name], dtype=float)) for name, prefix in self.prefixes.items()]
         cells, means = [], {}
-        for name, r in series:
+        for _, name, r in series:
             mean, se = (float(x[0]) for x in curve_mean_se(r[None]))
             means[name] = mean
             cells += [f"{mean:.6g}", f"{se:.6g}", *(f"{x:.6g}" for x in r)]
@@ -124,11 +131,10 @@ class MetricsLog:
                             f"{sps:.1f}", f"{train_seconds:.3f}"])
         self._file.flush()
         self.frames.append(int(frames))
-        self.returns.append([float(r) for r in returns])
-        if self.evaluation:
-            self.eval_returns.append([float(r) for r in eval_returns])
+        for name, _, r in series:
+            self.series[name].append([float(x) for x in r])
         if self._tb is not None:  # a chunk in which no trial finished has no return: no point, rather than NaN
-            for name, r in series:
+            for _, name, r in series:
                 if math.isfinite(means[name]):
                     self._tb.add_scalar(f"{name}/mean", means[name], frames)
                 for label, x in zip(self.labels, r, strict=True):

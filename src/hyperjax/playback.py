@@ -30,14 +30,20 @@ def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0) -> di
         raise PlaybackError(f"--tasks must be at least 1, got {tasks}")
     keys = jnp.stack([jax.random.PRNGKey(seed)] * run.members.size)
     evaluate = jax.jit(jax.vmap(partial(run.trainer.evaluate, tasks=tasks, greedy=greedy)))
-    returns = np.asarray(evaluate(run.state, keys))  # (members, tasks)
+    result = jax.device_get(evaluate(run.state, keys))  # (members, tasks) each
+    with_success = hasattr((run.trainer.eval_trial or run.trainer.trial).env, "success")
     members = {}
-    for label, r in zip(run.labels, returns, strict=True):
+    for i, label in enumerate(run.labels):
+        r = np.asarray(result["return"][i])
         m, se = mean_se(r)
         members[label] = {"return_mean": m, "return_se": se, "returns": [float(x) for x in r]}
+        if with_success:
+            members[label]["success"] = float(np.mean(result["success"][i]))
     mean, se = mean_se([m["return_mean"] for m in members.values()])
+    split = run.config.eval_split
     return {"run": str(run.path), "experiment": run.experiment, "checkpoint": run.step, "tasks": tasks,
-            "greedy": greedy, "seed": seed, "return_mean": mean, "return_se": se, "members": members}
+            "split": split, "greedy": greedy, "seed": seed, "return_mean": mean, "return_se": se,
+            "members": members}
 
 
 def write_eval(result: dict, path: Path) -> Path:
@@ -52,7 +58,8 @@ def eval_table(result: dict) -> str:
     lines = [f"{'member':{width}s}  return (mean ± s.e. over {result['tasks']} tasks, "
              f"{'greedy' if result['greedy'] else 'sampled'})"]
     for label, m in result["members"].items():
-        lines.append(f"{label:{width}s}  {m['return_mean']:.2f} ± {m['return_se']:.2f}")
+        success = f"   success {100 * m['success']:.1f}%" if "success" in m else ""
+        lines.append(f"{label:{width}s}  {m['return_mean']:.2f} ± {m['return_se']:.2f}{success}")
     if len(result["members"]) > 1 and math.isfinite(result["return_mean"]):
         lines.append(f"{'all':{width}s}  {result['return_mean']:.2f} ± {result['return_se']:.2f} (over members)")
     return "\n".join(lines)

@@ -46,6 +46,10 @@ METHOD_NAMES = {"standard": "Standard", "kaiming": "HN Kaiming", "normc": "HN No
                 "hfi": "HN HFI", "weight": "HN Weight-HyperInit", "bias": "HN Bias-HyperInit",
                 "film_normc": "FiLM Normc", "film_bias": "FiLM Bias-HyperInit", "weight_bias": "HN Weight+Bias"}
 ENVS = ("grid", "cheetah_dir", "walker", "ant_dir", "humanoid_dir")
+# Table 2 of the paper: Meta-World meta-test success % (mean, s.e.; ML1 Pick-Place 10 seeds); SPEC section 5
+PAPER_TABLE2 = {"ml1_pick_place": {"standard": (4.4, 2.4), "film_normc": (5.5, 4.8), "film_bias": (34.2, 15.9),
+                                   "hfi": (25.5, 14.5), "bias": (42.9, 16.3)}}
+TABLE2_TITLES = {"ml1_pick_place": "ML1 Pick-Place"}
 ENV_TITLES = {"grid": "Grid-World", "cheetah_dir": "Cheetah-Dir", "walker": "Walker", "ant_dir": "Ant-Dir",
               "humanoid_dir": "Humanoid-Dir"}
 
@@ -61,6 +65,7 @@ class Run:
     frames: np.ndarray  # (C,)
     returns: np.ndarray  # (C, seeds): the evaluation returns where the run evaluated, else the training returns
     per_seed: np.ndarray  # (seeds,) the metric per seed; NaN for a seed that diverged
+    success: np.ndarray | None = None  # (seeds,) fraction of evaluation episodes solved, where the task has it
 
     def cell(self, bold: bool) -> str:
         """`mean ± s.e.` over the seeds that did not diverge, saying how many did."""
@@ -83,7 +88,7 @@ def split_name(experiment: str) -> tuple[str, str] | None:
         method, _, tail = rest.partition("_")  # <arch>_<size>[_h<width>]
         width = tail.partition("_")[2]
         return env, method + (f"_{width}" if width else "")
-    for env in sorted(ENVS, key=len, reverse=True):
+    for env in sorted((*ENVS, *PAPER_TABLE2), key=len, reverse=True):
         if experiment.startswith(env + "_"):
             return env, experiment[len(env) + 1:]
     return None
@@ -122,8 +127,10 @@ def load_run(d: Path) -> list[Run]:
         mine = [i for i, label in enumerate(labels) if init is None or label.startswith(f"{init}_seed_")]
         method = parts[1] if init is None else {"film": f"film_{init}", "standard": f"standard_{init}"}.get(
             config.get("architecture"), init)
+        success = summary.get("success_per_member")
         runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=init or config.get("init")),
-                        summary, frames, returns[:, mine], np.asarray([per_member[labels[i]] for i in mine])))
+                        summary, frames, returns[:, mine], np.asarray([per_member[labels[i]] for i in mine]),
+                        np.asarray([success[labels[i]] for i in mine], float) if success else None))
     return runs
 
 
@@ -330,6 +337,30 @@ def plot_scaling(points: dict, out: Path) -> None:
     plt.close(fig)
 
 
+def table2(runs: list[Run]) -> str | None:
+    """Markdown of Table 2 (meta-test success %, ours | paper) for the Meta-World runs; None if there are none."""
+    envs = [e for e in PAPER_TABLE2 if any(r.env == e and r.success is not None for r in runs)]
+    if not envs:
+        return None
+    cells = {(r.method, r.env): r for r in runs if r.success is not None}
+    methods = [m for m in METHOD_NAMES if any((m, e) in cells for e in envs)]
+    lines = ["| method | " + " | ".join(f"{TABLE2_TITLES[e]} (ours) | {TABLE2_TITLES[e]} (paper)" for e in envs) + " |",
+             "|---|" + "---|---|" * len(envs)]
+    bolds = {e: bold_set({m: 100 * cells[(m, e)].success for m in methods if (m, e) in cells}) for e in envs}
+    for m in methods:
+        row = [METHOD_NAMES[m]]
+        for e in envs:
+            r = cells.get((m, e))
+            row.append(_fmt(*mean_se(100 * r.success), m in bolds[e]) if r else "")
+            paper = PAPER_TABLE2[e].get(m)
+            row.append(_fmt(*paper) if paper else "")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + ("\n\nMeta-test success %: mean ± s.e. over seeds of the fraction of evaluation "
+                               "episodes (10 per trial, held-out test tasks) in which the task was solved at some "
+                               "step, over the last 1% of training. Bold: best, or not significantly different "
+                               "from the best (two-tailed t-test, p = 0.05).\n")
+
+
 def report(root: Path, out: Path) -> Path:
     import matplotlib
 
@@ -342,6 +373,13 @@ def report(root: Path, out: Path) -> Path:
     if not any(root.rglob("summary.json")):
         raise ReportError(f"no finished runs (summary.json) under {root}")
     runs = load_runs(root)
+    md2 = table2(runs)
+    if md2:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "table2.md").write_text("# Table 2: Meta-World, ours beside the paper\n\n" + md2)
+    runs = [r for r in runs if r.env in ENVS]
+    if not runs and md2:
+        return out / "table2.md"
     if not any(r.method in METHOD_NAMES for r in runs):
         raise ReportError(f"no Table 1 experiments (<env>_<method>, one learning rate) among the finished runs "
                           f"under {root}")

@@ -35,6 +35,7 @@ from hyperjax.metrics_log import curve_points, mean_se
 from hyperjax.rundir import Members, RunDirError, read_config, read_metrics  # noqa: F401  (analysis.py imports them from here)
 from hyperjax.train import METRIC_KEYS, make_train
 
+EVAL_SERIES = {"eval_returns": "eval_return_sum", "eval_success": "eval_success_sum"}  # per chunk: sum / evals
 RunError = RunDirError  # a run that cannot start or continue; the message is one line for the user
 
 
@@ -192,15 +193,26 @@ def cell_summaries(members: Members, per_member: np.ndarray, train_per_member: n
 
 
 def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverged: dict[str, int],
-              train_seconds: float, eval_returns: np.ndarray | None = None) -> dict:
+              train_seconds: float, eval_returns: np.ndarray | None = None,
+              eval_success: np.ndarray | None = None) -> dict:
     """The paper's metric per member (NaN: diverged): over the last 1% of training, the evaluation return where
-    the run evaluated, else the training return; per scheme and learning rate, the best rate, throughput."""
+    the run evaluated, else the training return; per scheme and learning rate, the best rate, throughput; with
+    `eval_success`, the fraction of evaluation episodes solved over the same window (`success_*`)."""
     mask = DivergenceTracker(members.labels, diverged).mask
     train_per_member = mask(final_metric(frames, returns))
     evaluated = eval_returns is not None and eval_returns.size and np.isfinite(eval_returns).any()
     per_member = mask(final_metric(frames, eval_returns)) if evaluated else train_per_member
     labels = members.labels
+    success = {}
+    if evaluated and eval_success is not None:
+        per_member_success = mask(final_metric(frames, eval_success))
+        best = cell_summaries(members, per_member, train_per_member)
+        seeds = next(m for init, lr, m in members.cells() if init == members.schemes[0] and lr == best["best_lr"])
+        success_mean, success_se = mean_se(per_member_success[seeds])
+        success = {"success_mean": success_mean, "success_se": success_se,
+                   "success_per_member": dict(zip(labels, (float(x) for x in per_member_success), strict=True))}
     return {
+        **success,
         "frames": int(frames[-1]),
         "seeds": members.seeds,
         "lrs": list(members.lrs),
@@ -391,7 +403,8 @@ class _Loop:
         self.ckpt.close()
 
 
-def _open(out: Path, experiment: str, config: Config, members: Members, start: _Start, **loop) -> _Loop:
+def _open(out: Path, experiment: str, config: Config, members: Members, start: _Start, success: bool,
+          **loop) -> _Loop:
     """The first writes of a run: archive what it replaces, set damaged checkpoints aside, write config.json,
     truncate diverged.json, metrics.csv and TensorBoard to the starting chunk, open the checkpointer."""
     from hyperjax.checkpoint import Checkpointer
@@ -409,7 +422,7 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
         rundir.write_diverged(out, diverged)
     log = MetricsLog(out, members.labels, keep_chunks=start.chunk, groups=members.lr_groups(),
                      frames_per_chunk=config.chunk_updates * config.steps_per_update,
-                     evaluation=bool(config.eval_every))
+                     evaluation=bool(config.eval_every), success=success)
     return _Loop(out, experiment, config, members, chunk=start.chunk, ckpt=Checkpointer(out / rundir.CHECKPOINTS),
                  log=log, tracker=DivergenceTracker(members.labels, diverged),
                  policy=SavePolicy(config.checkpoint_every, config.checkpoint_min_seconds, time.perf_counter()),
@@ -449,10 +462,10 @@ def _run_chunks(lp: _Loop) -> str | None:
         stopped = _record_divergence(lp, new)
         lp.chunk += 1
         frames, sps = lp.chunk * frames_per_chunk, frames_per_chunk * size / dt
-        evaluation = lp.tracker.mask(chunk_returns(metrics, "eval_return_sum", "evals")) if config.eval_every \
-            else None
+        evaluation = {name: lp.tracker.mask(chunk_returns(metrics, total, "evals"))
+                      for name, total in EVAL_SERIES.items() if name in lp.log.prefixes}
         mean = lp.log.write(chunk=lp.chunk - 1, frames=frames, returns=lp.tracker.mask(chunk_returns(metrics)),
-                            metrics=metrics, sps=sps, train_seconds=lp.train_seconds, eval_returns=evaluation)
+                            metrics=metrics, sps=sps, train_seconds=lp.train_seconds, **evaluation)
         lp.progress_fn(Progress(lp.chunk, config.num_chunks, frames, config.total_frames, mean, sps, tuple(new)))
         if stopped:
             return stopped
@@ -471,9 +484,11 @@ def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, device
     """Write summary.json (with `stopped`: why training ended early) and curve.png from what the loop logged;
     returns the summary."""
     frames, returns = np.asarray(lp.log.frames), np.asarray(lp.log.returns, dtype=float)
-    evals = np.asarray(lp.log.eval_returns, dtype=float) if lp.log.evaluation else None
+    series = {name: np.asarray(values, dtype=float) for name, values in lp.log.series.items()}
+    evals = series.get("eval_returns")
     summary = {"experiment": lp.experiment,
-               **summarise(frames, returns, lp.members, lp.tracker.diverged, lp.train_seconds, evals),
+               **summarise(frames, returns, lp.members, lp.tracker.diverged, lp.train_seconds, evals,
+                           series.get("eval_success")),
                **timings, "host_seconds": lp.host_seconds, "checkpoints_saved": lp.policy.saves,
                "resumed_from_chunk": start.chunk or None, "jax_version": jax.__version__,
                "device": device_name(), "devices": devices, "cpu_count": os.cpu_count(),
@@ -521,7 +536,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         signals.armed = True  # from here a signal stops after the first chunk: never half an archive
         bar = ProgressBar(experiment, config.total_frames, start.chunk * config.chunk_updates
                           * config.steps_per_update, enabled=progress) if progress_fn is None else None
-        lp = _open(out, experiment, config, members, start, state=state, chunk_fn=chunk_fn, signals=signals,
+        success = hasattr((trainer.eval_trial or trainer.trial).env, "success")
+        lp = _open(out, experiment, config, members, start, success, state=state, chunk_fn=chunk_fn, signals=signals,
                    progress_fn=progress_fn or bar, log_fn=log_fn)
         try:
             stopped = _run_chunks(lp)

@@ -4,7 +4,7 @@
     state = trainer.init(key, lr)                  # one member (seed, learning rate)
     state, metrics = trainer.run_chunk(state)      # `chunk_updates` updates, one lax.scan
     state, metrics = trainer.train(key)            # the whole run: init + scan over chunks
-    returns = trainer.evaluate(state)              # the policy's mode on fresh tasks, one whole trial each
+    result = trainer.evaluate(state)               # the policy's mode on fresh tasks: return, success
 
 One update, top to bottom in this file: `rollout` (lax.scan over `num_steps` vmapped env steps) ->
 `ppo_update` (GAE, then PPO epochs x recurrent minibatches) -> the normalisation statistics and the task
@@ -92,7 +92,8 @@ class Rollout(NamedTuple):
 # Metrics of a chunk (the host divides sums by counts). Encoder metrics are 0 where the encoder has none.
 PPO_METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm")
 METRIC_KEYS = PPO_METRIC_KEYS + varibad.VAE_METRIC_KEYS  # averaged over a chunk's updates
-SUMMED_KEYS = ("trial_return_sum", "trials", "eval_return_sum", "evals")  # summed over a chunk
+EVAL_KEYS = ("eval_return_sum", "eval_success_sum", "evals")
+SUMMED_KEYS = ("trial_return_sum", "trials", *EVAL_KEYS)  # summed over a chunk
 EVAL_STREAM = 0x5EED  # folded into a member's key for its evaluation rollouts
 
 
@@ -128,6 +129,7 @@ class Trainer:
     encoder: TaskEncoder
     optimizer: optax.GradientTransformation
     inits: tuple[str, ...] = ()  # initialisation schemes members may choose from (one parameter layout)
+    eval_trial: Trial | None = None  # the evaluation's tasks and trial length (None: the training trial's)
 
     # ------------------------------------------------------------------ init
     def init(self, key: jax.Array, lr=None, scheme=0) -> TrainState:
@@ -146,11 +148,12 @@ class Trainer:
         return TrainState(params, opt_state, init_stats((trial.obs_dim,)), init_stats(), env, key, jnp.int32(0),
                           encoder)
 
-    def reset_envs(self, key: jax.Array, n: int, tasks=None) -> EnvCarry:
-        """`n` fresh trials (of `tasks`, leaves `(n, ...)`, or of tasks drawn from the distribution)."""
+    def reset_envs(self, key: jax.Array, n: int, tasks=None, trial: Trial | None = None) -> EnvCarry:
+        """`n` fresh trials of `trial` (default the training one): of `tasks`, leaves `(n, ...)`, or of tasks
+        drawn from its distribution."""
+        trial = trial or self.trial
         keys = jax.random.split(key, n)
-        trial_state, obs = jax.vmap(self.trial.reset)(keys) if tasks is None else \
-            jax.vmap(self.trial.reset)(keys, tasks)
+        trial_state, obs = jax.vmap(trial.reset)(keys) if tasks is None else jax.vmap(trial.reset)(keys, tasks)
         prev_action = jnp.zeros((n,), jnp.int32) if self.trial.discrete else jnp.zeros((n, self.trial.action_dim))
         return EnvCarry(trial_state, obs, prev_action, jnp.zeros(n), jnp.ones(n, bool),
                         jnp.zeros((n, self.encoder.hidden_size)), jnp.zeros(n), jnp.zeros(n))
@@ -184,11 +187,14 @@ class Trainer:
     def normalise_obs(self, stats, obs):
         return normalise(stats, obs) if self.config.normalise_obs else obs
 
-    def env_step(self, state: TrainState, env: EnvCarry, encoder, key, *, greedy: bool, learn: bool):
-        """Act in every env of `env` and step it: -> (env, encoder, (transition, trial return so far, actor_out)).
+    def env_step(self, state: TrainState, env: EnvCarry, encoder, key, *, greedy: bool, learn: bool,
+                 trial: Trial | None = None):
+        """Act in every env of `env` (trials of `trial`, default the training one) and step it:
+        -> (env, encoder, (transition, trial return so far, TimeStep)).
 
         `greedy`: the policy's mode (argmax / Gaussian mean) instead of a sample. `learn`: record the
         transition into the encoder's state (training rollouts), and resample tasks at trial ends."""
+        trial = trial or self.trial
         x = StepInput(env.obs, env.prev_action, env.prev_reward, env.trial_start)
         h, latent, actor_out, value = self.policy_step(state, env.hidden, x)
         log_std = self.log_std(state.params)
@@ -197,7 +203,7 @@ class Trainer:
         logp = dist.log_prob(actor_out, log_std, action, discrete)
         # the sampled action itself, unclipped, as VariBAD: the task charges its control cost on it and clamps
         # what the simulator sees; the encoder sees it too
-        trial_state, ts = jax.vmap(partial(self.trial.step, resample_task=learn))(env.trial_state, action)
+        trial_state, ts = jax.vmap(partial(trial.step, resample_task=learn))(env.trial_state, action)
         h = self.encoder.observe(encoder, h, action, ts.reward, ts.next_obs, ts.done)
         if learn:
             encoder = self.encoder.record(encoder, env.obs, action, ts.reward, ts.next_obs, ts.done)
@@ -318,9 +324,13 @@ class Trainer:
             if not cfg.eval_every:
                 return state, metrics
             due = (chunk * cfg.chunk_updates + i + 1) % cfg.eval_every == 0
-            evaluation = jax.lax.cond(due, lambda s: {"eval_return_sum": self.evaluate(s).mean(),
-                                                      "evals": jnp.float32(1)},
-                                      lambda s: dict.fromkeys(("eval_return_sum", "evals"), jnp.float32(0)), state)
+
+            def evaluation_of(s):
+                result = self.evaluate(s)
+                return {"eval_return_sum": result["return"].mean(), "eval_success_sum": result["success"].mean(),
+                        "evals": jnp.float32(1)}
+
+            evaluation = jax.lax.cond(due, evaluation_of, lambda s: dict.fromkeys(EVAL_KEYS, jnp.float32(0)), state)
             return state, metrics | evaluation
 
         state, per_update = jax.lax.scan(step, state, jnp.arange(cfg.chunk_updates))
@@ -334,36 +344,63 @@ class Trainer:
         return jax.lax.scan(self.run_chunk, self.init(key, lr), jnp.arange(self.config.num_chunks))
 
     # ------------------------------------------------------------ evaluation
-    def play(self, state: TrainState, env: EnvCarry, key: jax.Array, steps: int, greedy: bool):
-        """`steps` steps of the trials in `env` with `state`'s policy, tasks never resampled and nothing
-        learned: -> per step `(transition, TimeStep, TrialState acted in)`, leaves `(steps, n, ...)`."""
+    def play(self, state: TrainState, env: EnvCarry, key: jax.Array, steps: int, greedy: bool,
+             trial: Trial | None = None):
+        """`steps` steps of the trials in `env` (of `trial`, default the training one) with `state`'s policy,
+        tasks never resampled and nothing learned: -> per step `(transition, TimeStep, TrialState acted in)`,
+        leaves `(steps, n, ...)`."""
 
         def step(env, k):
             acted_in = env.trial_state
-            env, _, (transition, _, ts) = self.env_step(state, env, state.encoder, k, greedy=greedy, learn=False)
+            env, _, (transition, _, ts) = self.env_step(state, env, state.encoder, k, greedy=greedy, learn=False,
+                                                        trial=trial)
             return env, (transition, ts, acted_in)
 
         return jax.lax.scan(step, env, jax.random.split(key, steps))[1]
 
     def evaluate(self, state: TrainState, key: jax.Array | None = None, tasks: int | None = None,
-                 greedy: bool = True) -> jax.Array:
-        """The return of one whole trial on each of `tasks` (default `eval_tasks`) fresh tasks, acting with the
-        policy's mode (`greedy`; else sampled actions) and the encoder running as in training, nothing learned
-        -> `(tasks,)`.
+                 greedy: bool = True) -> dict:
+        """One whole trial of the evaluation trial (`eval_split`'s tasks, `eval_episodes` episodes) on each of
+        `tasks` (default `eval_tasks`) fresh tasks, acting with the policy's mode (`greedy`; else sampled
+        actions) and the encoder running as in training, nothing learned -> {"return": (tasks,) the trial's
+        return, "success": (tasks,) the fraction of its episodes in which the task's success criterion held at
+        some step (0 for tasks without one)}.
 
         The reference's metric (jacooba/hyper `utils/evaluation.py`): fresh tasks, every episode of the trial,
-        deterministic actions, raw rewards. `key` defaults to a stream derived from the state's key without
-        advancing it, so evaluating changes nothing that training computes."""
+        deterministic actions, raw rewards, success per episode. `key` defaults to a stream derived from the
+        state's key without advancing it, so evaluating changes nothing that training computes."""
+        trial = self.eval_trial or self.trial
         key = jax.random.fold_in(state.key, EVAL_STREAM) if key is None else key
         k_reset, k_play = jax.random.split(key)
-        env = self.reset_envs(k_reset, tasks or self.config.eval_tasks)
-        _, ts, _ = self.play(state, env, k_play, self.trial.max_trial_length, greedy=greedy)
+        env = self.reset_envs(k_reset, tasks or self.config.eval_tasks, trial=trial)
+        _, ts, _ = self.play(state, env, k_play, trial.max_trial_length, greedy=greedy, trial=trial)
         in_trial = jnp.cumsum(ts.done, axis=0) - ts.done == 0  # up to and including the step that ends the trial
-        return jnp.sum(jnp.where(in_trial, ts.reward, 0.0), axis=0)
+        episode = jnp.cumsum(ts.episode_done, axis=0) - ts.episode_done  # (T, n) the episode each step is in
+        solved = [jnp.any(ts.success & in_trial & (episode == k), axis=0) for k in range(trial.n_episodes)]
+        return {"return": jnp.sum(jnp.where(in_trial, ts.reward, 0.0), axis=0),
+                "success": jnp.mean(jnp.stack(solved).astype(jnp.float32), axis=0)}
 
 
 def make_trial(config: Config) -> Trial:
     return Trial(make(config.env), config.episodes_per_trial or None)
+
+
+def make_eval_trial(config: Config, trial: Trial) -> Trial | None:
+    """The evaluation's trial where it differs from training's (held-out tasks, another episode count);
+    ConfigError where the task has no held-out split or the observation would change shape."""
+    if config.eval_split == "train" and not config.eval_episodes:
+        return None
+    env = trial.env
+    if config.eval_split == "test":
+        if not hasattr(env, "split"):
+            raise ConfigError(f"invalid value for eval_split='test': the task {config.env!r} has no held-out split")
+        env = make(config.env, split="test")
+    evaluation = Trial(env, config.eval_episodes or trial.n_episodes)
+    if evaluation.obs_dim != trial.obs_dim:
+        raise ConfigError(f"invalid value for eval_episodes={config.eval_episodes}: trials of "
+                          f"{evaluation.n_episodes} and {trial.n_episodes} episodes observe differently (the "
+                          f"episode-done flag exists only with more than one)")
+    return evaluation
 
 
 def make_encoder(config: Config, trial: Trial, agent: Agent) -> TaskEncoder:
@@ -381,7 +418,8 @@ def make_train(config: Config, inits: tuple[str, ...] = ()) -> Trainer:
     check_inits(config, inits)
     trial = make_trial(config)
     agent = Agent(config, trial.action_dim, trial.discrete)
-    return Trainer(config, trial, agent, make_encoder(config, trial, agent), make_optimizer(config), inits)
+    return Trainer(config, trial, agent, make_encoder(config, trial, agent), make_optimizer(config), inits,
+                   make_eval_trial(config, trial))
 
 
 def check_inits(config: Config, inits: tuple[str, ...]) -> None:
