@@ -1,22 +1,12 @@
-"""The four MuJoCo task distributions (envs/mujoco/) against native MuJoCo and SPEC section 3.
+"""The four MuJoCo task distributions (envs/mujoco/): contracts, task distributions, observations.
 
-Physics: from states of a native-MuJoCo trajectory (random actions, contacts included), one env
-step of ours (MJX, float32) must reach the native (float64) next qpos/qvel. Tolerances: qpos
-1e-4 absolute, qvel 1e-3 absolute + 1e-4 relative (measured: <= 2e-6 / 1.2e-4). Exception,
-stated: at brax's ant/humanoid setting (Newton, 1 iteration, 4 line-search iterations) neither
-solver converges on steps where a foot touches down, and MJX's and MuJoCo's unconverged answers
-differ (measured up to ~1.6 in qvel for the ant, ~0.5 for the humanoid). So at that setting the
-tight check covers the steps without contact, and the same two tasks at a converged setting
-(4 iterations, 10 line-search iterations) are checked tightly on every step (measured <= 1e-5).
-Cheetah/walker use a line-search cap of 10 where brax uses 50: also checked against native
-MuJoCo at 50 (same physics).
-
-Rewards, observations, termination: a plain numpy implementation of SPEC section 3 / the VariBAD
-definitions, written here independently of envs/mujoco, evaluated on the native states.
-Tolerance |ours - ref| <= 1e-3 (1 + |ref|) per element (measured <= 7.5e-5 for the humanoid's
-376-d observation incl. contact forces, <= 2.3e-5 elsewhere; rewards <= 6e-6).
-
-CPU budget: one jitted step and reset per task (module-scoped), tiny batches, short rollouts.
+Per-step physics and rewards against native MuJoCo, episode-length distributions and the
+upside-down ant are in tests/test_mujoco_physics.py (whose batched jitted steps these tests reuse,
+so each task compiles once per test process). Here: the reset observation against native
+`mj_forward` (+ `mj_rnePostConstraint`) on the same model, tolerance 1e-5 (1 + |ref|) per element
+(float32 against float64 of one forward pass); task distributions; reward structure; the walker's
+per-env models through the trial wrapper; the brax option's settings; checkpointing; the CPU
+Cholesky lowering.
 """
 
 from __future__ import annotations
@@ -31,15 +21,19 @@ import mujoco
 import numpy as np
 import pytest
 from hyperjax_envs import Trial, make
-from hyperjax_envs.mujoco import AntDirTask, CheetahDirTask, HumanoidDirTask, MjxState, WalkerParams
+from hyperjax_envs.mujoco import AntDirTask, CheetahDirTask, HumanoidDirTask, WalkerParams
 from hyperjax_envs.mujoco.base import quiet_mujoco_compiler
+from test_mujoco_physics import batched
 
-ASSETS = importlib.resources.files("brax") / "envs" / "assets"
-XML = {
-    "cheetah_dir": "half_cheetah.xml",
-    "walker_params": "walker2d.xml",
-    "ant_dir": "ant.xml",
-    "humanoid_dir": "humanoid.xml",
+pytestmark = pytest.mark.usefixtures("fast_compile")
+
+OWN = importlib.resources.files("hyperjax_envs.mujoco") / "assets"
+BRAX_ASSETS = importlib.resources.files("brax") / "envs" / "assets"
+XML = {  # (reference, brax)
+    "cheetah_dir": ("half_cheetah.xml", "half_cheetah.xml"),
+    "walker_params": ("walker2d_varibad.xml", "walker2d.xml"),
+    "ant_dir": ("ant.xml", "ant.xml"),
+    "humanoid_dir": ("humanoid.xml", "humanoid.xml"),
 }
 # what brax's backend='mjx' envs use (brax/envs/{half_cheetah,walker2d,ant,humanoid}.py + the XML <option>)
 BRAX = {"cheetah_dir": "halfcheetah", "walker_params": "walker2d", "ant_dir": "ant", "humanoid_dir": "humanoid"}
@@ -49,15 +43,12 @@ NAMES = list(XML)
 # ----------------------------------------------------------------------------- native references
 
 
-def native_model(name: str, env, task=None, ls_iterations=None) -> mujoco.MjModel:
-    """The native model with the env's solver options set here, independently of envs/mujoco/base.py."""
+def native_model(name: str, env, task=None) -> mujoco.MjModel:
+    """The native model of the env's `model` option (humanoid's PGS replaced by Newton, as MJX must)."""
+    path = OWN / XML[name][0] if env.model == "reference" else BRAX_ASSETS / XML[name][1]
     with quiet_mujoco_compiler():  # (only keeps MUJOCO_LOG.TXT out of the cwd)
-        m = mujoco.MjModel.from_xml_path(str(ASSETS / XML[name]))
-    m.opt.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}[env.solver]
-    m.opt.iterations = env.iterations
-    m.opt.ls_iterations = env.ls_iterations if ls_iterations is None else ls_iterations
-    if not env.eulerdamp:
-        m.opt.disableflags = m.opt.disableflags | mujoco.mjtDisableBit.mjDSBL_EULERDAMP
+        m = mujoco.MjModel.from_xml_path(str(path))
+    m.opt.solver = mujoco.mjtSolver.mjSOL_NEWTON
     if name == "walker_params" and task is not None:
         for field in ("body_mass", "body_inertia", "geom_friction", "dof_damping"):
             getattr(m, field)[:] = np.asarray(getattr(task, field), np.float64)
@@ -103,116 +94,37 @@ def ref_obs(name, m, d):
     return np.concatenate([d.qpos[2:], d.qvel, d.cinert.ravel(), d.cvel.ravel(), d.qfrc_actuator, e.cfrc_ext.ravel()])
 
 
-def ref_reward_done(name, m, d0, d1, a, task, frame_skip):
-    """SPEC section 3 reward and termination on native states (d0 before, d1 after the env step)."""
-    a = np.asarray(a, np.float64)
-    dt = m.opt.timestep * frame_skip
-    if name == "cheetah_dir":
-        return float(task.direction) * (d1.qpos[0] - d0.qpos[0]) / dt - 0.05 * np.sum(a**2), False
-    if name == "walker_params":
-        k = copy.copy(d1)
-        mujoco.mj_kinematics(m, k)
-        height, angle = k.xpos[body(m, "torso")][2], d1.qpos[2]
-        r = (d1.qpos[0] - d0.qpos[0]) / dt + 1.0 - 1e-3 * np.sum(a**2)
-        return r, not (0.8 < height < 2.0 and -1.0 < angle < 1.0)
-    if name == "ant_dir":
-        th = float(task.angle)
-        v = (tracked_xy(name, m, d1) - tracked_xy(name, m, d0)) / dt
-        contact = 0.5e-3 * np.sum(np.clip(with_cfrc_ext(m, d1).cfrc_ext, -1, 1) ** 2)
-        r = v @ np.array([np.cos(th), np.sin(th)]) - 0.5 * np.sum(a**2) - contact + 1.0
-        state = np.concatenate([d1.qpos, d1.qvel])
-        return r, not (np.isfinite(state).all() and 0.2 <= d1.qpos[2] <= 1.0)
-    th = float(task.angle)
-    disp = tracked_xy(name, m, d1) - tracked_xy(name, m, d0)
-    lin = 0.25 * np.array([np.cos(th), np.sin(th)]) @ disp / m.opt.timestep
-    impact = min(0.5e-6 * np.sum(with_cfrc_ext(m, d1).cfrc_ext ** 2), 10.0)
-    r = lin - 0.1 * np.sum(d1.ctrl**2) - impact + 5.0
-    return r, bool(d1.qpos[2] < 1.0 or d1.qpos[2] > 2.0)
-
-
 # ----------------------------------------------------------------------------- fixtures
 
 
 class Jitted:
-    def __init__(self, env):
-        self.env = env
-        self.step = jax.jit(env.step)
-        self.reset = jax.jit(env.reset)
+    """Single-env step/reset served by test_mujoco_physics's batched (B-env) compiled functions."""
+
+    def __init__(self, name, **kwargs):
+        self.env, self._step, self._reset = batched(name, **kwargs)
+        from test_mujoco_physics import B
+
+        self._b = B
+
+    def _bcast(self, tree):
+        return jax.tree.map(lambda x: jnp.broadcast_to(x, (self._b, *jnp.shape(x))), tree)
+
+    def step(self, key, state, action):
+        out = self._step(key, self._bcast(state), self._bcast(action))
+        return jax.tree.map(lambda x: x[0], out)
+
+    def reset(self, key, task):
+        keys = jnp.broadcast_to(key, (self._b, *key.shape))
+        return jax.tree.map(lambda x: x[0], self._reset(keys, self._bcast(task)))
 
 
 @pytest.fixture(scope="module")
 def jitted():
-    cache = {}
-
-    def get(name, **kwargs):
-        k = (name, tuple(sorted(kwargs.items())))
-        if k not in cache:
-            cache[k] = Jitted(make(name, **kwargs))
-        return cache[k]
-
-    return get
+    return Jitted
 
 
 def task_for(name, env, seed=3):
     return env.sample_task(jax.random.PRNGKey(seed))
-
-
-def native_trajectory_check(name, J, n_steps, seed=0, native_ls_iterations=None):
-    """Run a native trajectory; at each step run ours from the same state and action. Yields per-step records."""
-    env = J.env
-    task = task_for(name, env)
-    m = native_model(name, env, task, native_ls_iterations)
-    d = mujoco.MjData(m)
-    state, _ = J.reset(jax.random.PRNGKey(seed), task)
-    d.qpos[:], d.qvel[:] = np.asarray(state.qpos), np.asarray(state.qvel)
-    mujoco.mj_forward(m, d)  # gym's set_state
-    rng = np.random.default_rng(seed)
-    lo, hi = m.actuator_ctrlrange.T
-    for _ in range(n_steps):
-        a = rng.uniform(-1, 1, m.nu).astype(np.float32)
-        ours = MjxState(
-            jnp.asarray(d.qpos, jnp.float32),
-            jnp.asarray(d.qvel, jnp.float32),
-            jnp.asarray(d.qacc_warmstart, jnp.float32),
-            jnp.asarray(tracked_xy(name, m, d), jnp.float32),
-            task,
-        )
-        new, obs, reward, terminated = J.step(jax.random.PRNGKey(0), ours, jnp.asarray(a))
-        d0 = copy.copy(d)
-        d.ctrl[:] = lo + (a.astype(np.float64) + 1.0) * 0.5 * (hi - lo)
-        contact = False
-        for _ in range(env.frame_skip):
-            mujoco.mj_step(m, d)
-            contact |= d.ncon > 0
-        yield dict(
-            m=m,
-            d0=d0,
-            d1=copy.copy(d),
-            a=a,
-            task=task,
-            new=new,
-            obs=obs,
-            reward=reward,
-            terminated=terminated,
-            contact=contact,
-        )
-
-
-def assert_physics(rec, qvel_atol=1e-3):
-    np.testing.assert_allclose(np.asarray(rec["new"].qpos), rec["d1"].qpos, rtol=0, atol=1e-4)
-    np.testing.assert_allclose(np.asarray(rec["new"].qvel), rec["d1"].qvel, rtol=1e-4, atol=qvel_atol)
-
-
-def assert_reward_obs(name, env, rec):
-    m, d0, d1 = rec["m"], rec["d0"], rec["d1"]
-    r, done = ref_reward_done(name, m, d0, d1, rec["a"], rec["task"], env.frame_skip)
-    o = ref_obs(name, m, d1)
-    assert rec["obs"].dtype == jnp.float32 and rec["obs"].shape == (env.obs_dim,)
-    assert rec["reward"].dtype == jnp.float32 and rec["reward"].shape == ()
-    np.testing.assert_allclose(float(rec["reward"]), r, rtol=1e-3, atol=1e-3)
-    assert bool(rec["terminated"]) == done
-    np.testing.assert_allclose(np.asarray(rec["obs"]), o, rtol=1e-3, atol=1e-3)
-    np.testing.assert_allclose(np.asarray(rec["new"].track), tracked_xy(name, m, d1), rtol=0, atol=1e-4)
 
 
 # ----------------------------------------------------------------------------- tests
@@ -223,60 +135,19 @@ def assert_reward_obs(name, env, rec):
 def test_solver_settings_match_brax_mjx_env(name):
     """Our physics settings equal brax's own backend='mjx' env of the same robot (benchmark at equal physics)."""
     brax_envs = pytest.importorskip("brax.envs")
-    ours = make(name)
+    ours = make(name, model="brax")
     with quiet_mujoco_compiler():
         b = brax_envs.get_environment(BRAX[name], backend="mjx")
     m = ours.compiled.mx
     assert int(b.sys.opt.solver) == int(m.opt.solver)
     assert int(b.sys.opt.iterations) == m.opt.iterations
     # the one deliberate difference: line-search cap 10 instead of brax's (MuJoCo's default) 50 for
-    # cheetah/walker, same physics (next test); the benchmark runs brax at our settings
+    # cheetah/walker (same physics, measured against native MuJoCo when it was the default)
     assert m.opt.ls_iterations == (10 if name in ("cheetah_dir", "walker_params") else int(b.sys.opt.ls_iterations))
     assert int(b.sys.opt.disableflags) == int(m.opt.disableflags)
     assert float(b.sys.opt.timestep) == pytest.approx(float(m.opt.timestep))
     assert b._n_frames == ours.frame_skip
     assert ours.episode_length == 200 and ours.episodes_per_trial == 2
-
-
-@pytest.mark.parametrize("name", NAMES)
-def test_one_step_matches_native_mujoco(name, jitted):
-    J = jitted(name)
-    n = 16 if name == "humanoid_dir" else 10
-    records = list(native_trajectory_check(name, J, n)) + list(native_trajectory_check(name, J, n, seed=1))
-    assert any(r["contact"] for r in records), "the trajectory should exercise contacts"
-    checked = 0
-    for rec in records:
-        if J.env.iterations == 1 and rec["contact"]:
-            # unconverged 1-iteration solves differ between MJX and MuJoCo: only a sanity bound here
-            # (measured worst: qpos 3e-2, qvel 1.6 of max |qvel| 7.4)
-            assert np.abs(np.asarray(rec["new"].qpos) - rec["d1"].qpos).max() < 0.1
-            assert np.abs(np.asarray(rec["new"].qvel) - rec["d1"].qvel).max() < 0.3 * (1 + np.abs(rec["d1"].qvel).max())
-            continue
-        assert_physics(rec)
-        assert_reward_obs(name, J.env, rec)
-        checked += 1
-    assert checked >= n // 2
-
-
-@pytest.mark.parametrize("name", ["cheetah_dir", "walker_params"])
-def test_line_search_cap_keeps_brax_physics(name, jitted):
-    """Ours at ls_iterations=10 vs native MuJoCo at brax's ls_iterations=50: same next state (measured <= 1.2e-5)."""
-    J = jitted(name)
-    assert J.env.ls_iterations == 10
-    records = [r for seed in (0, 1) for r in native_trajectory_check(name, J, 10, seed, native_ls_iterations=50)]
-    assert sum(r["contact"] for r in records) >= 3
-    for rec in records:
-        assert_physics(rec)
-
-
-@pytest.mark.parametrize("name", ["ant_dir", "humanoid_dir"])
-def test_converged_solver_matches_native_on_contact_steps(name, jitted):
-    J = jitted(name, iterations=4, ls_iterations=10)
-    records = list(native_trajectory_check(name, J, 16 if name == "humanoid_dir" else 10))
-    assert sum(r["contact"] for r in records) >= 3
-    for rec in records:
-        assert_physics(rec)
-        assert_reward_obs(name, J.env, rec)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -291,7 +162,7 @@ def test_reset_matches_native_forward(name, jitted):
         d = mujoco.MjData(m)
         d.qpos[:], d.qvel[:] = np.asarray(state.qpos), np.asarray(state.qvel)
         mujoco.mj_forward(m, d)
-        np.testing.assert_allclose(np.asarray(obs), ref_obs(name, m, d), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(np.asarray(obs), ref_obs(name, m, d), rtol=1e-5, atol=1e-5, err_msg=name)
         np.testing.assert_allclose(np.asarray(state.track), tracked_xy(name, m, d), atol=1e-6)
         assert obs.dtype == jnp.float32 and state.qpos.dtype == jnp.float32
         assert jax.tree.all(jax.tree.map(lambda x: x.dtype != jnp.float64, state))
@@ -422,7 +293,7 @@ def test_walker_params_change_the_dynamics(jitted):
     s2 = J.step(jax.random.PRNGKey(0), state._replace(task=t2), a)[0]
     assert np.abs(np.asarray(s1.qvel - s2.qvel)).max() > 1e-3
     # the model a step uses is the shared one with exactly the task's arrays
-    model = env.model(t2)
+    model = env.task_model(t2)
     for field in ("body_mass", "body_inertia", "geom_friction", "dof_damping"):
         np.testing.assert_array_equal(np.asarray(getattr(model, field)), np.asarray(getattr(t2, field)))
 
@@ -488,16 +359,33 @@ def test_env_state_survives_a_checkpoint(jitted, tmp_path):
             np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
 
 
-def test_cpu_cholesky_is_xla_op_and_matches_numpy():
-    """MJX's factorisations lower to XLA's own Cholesky on the CPU, not jaxlib's LAPACK call whose batch
-    fan-out can deadlock the thread pool (envs/mujoco/base.py), and give the same factors."""
+def test_cpu_cholesky_is_scoped_to_the_envs_physics():
+    """Inside the envs' physics, MJX's factorisations lower to XLA's own Cholesky on the CPU (not
+    jaxlib's LAPACK call, whose batch fan-out can deadlock the thread pool: envs/mujoco/base.py) and
+    give the same factors; a plain `jnp.linalg.cholesky` compiled after importing the envs keeps
+    jaxlib's LAPACK lowering."""
+    from hyperjax_envs.mujoco import base
+
     rng = np.random.default_rng(0)
     a = rng.normal(size=(64, 9, 9)).astype(np.float32)
     spd = a @ np.swapaxes(a, -1, -2) + 9 * np.eye(9, dtype=np.float32)
-    hlo = jax.jit(jnp.linalg.cholesky).lower(spd).as_text()
-    assert "stablehlo.cholesky" in hlo and "potrf" not in hlo
-    np.testing.assert_allclose(np.asarray(jnp.linalg.cholesky(spd)), np.linalg.cholesky(spd.astype(np.float64)),
-                               rtol=1e-5, atol=1e-5)
+    env = make("cheetah_dir")  # (module imported: the scoped rule is installed)
+    plain = jax.jit(jnp.linalg.cholesky).lower(spd).as_text()
+    assert "lapack_spotrf" in plain and "stablehlo.cholesky" not in plain
+
+    def scoped(x):
+        with base.physics_scope():
+            return jnp.linalg.cholesky(x)
+
+    hlo = jax.jit(scoped).lower(spd).as_text()
+    assert "stablehlo.cholesky" in hlo and "lapack_spotrf" not in hlo
+    np.testing.assert_allclose(
+        np.asarray(jax.jit(scoped)(spd)), np.linalg.cholesky(spd.astype(np.float64)), rtol=1e-5, atol=1e-5
+    )
+    key = jax.random.PRNGKey(0)
+    state, _ = env.reset(key, env.sample_task(key))
+    step_hlo = jax.jit(env.step).lower(key, state, jnp.zeros(env.action_dim)).as_text()
+    assert "stablehlo.cholesky" in step_hlo and "lapack_spotrf" not in step_hlo  # (its triangular solves stay LAPACK)
 
 
 def test_vmapped_cheetah_step_at_1024_envs_finishes_on_cpu():

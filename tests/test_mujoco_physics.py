@@ -1,0 +1,400 @@
+"""The MuJoCo tasks' default ("reference") physics against native MuJoCo on the same model.
+
+Native side: `mujoco.MjModel` from the same XML file, float64, `mj_step`, with the XML's own options
+(set up here, independently of envs/mujoco/base.py). Exception, stated: humanoid.xml asks for PGS
+(50 iterations), which MJX lacks; ours uses Newton, and the native reference here is the XML with
+its solver switched to Newton (the same switch is measured against PGS in the slow test).
+
+Exception, measured: MJX's capsule-plane contact frames are oriented differently from MuJoCo's,
+which changes friction under the XMLs' pyramidal cones. On the ant (diagonal leg capsules) a
+touch-down step can differ by a few tenths in qvel (measured up to 0.32, reward up to 0.2 over 16
+steps); there, contact steps are checked against a stated bound, contact-free steps tightly, and the
+same steps with elliptic cones on both sides and the XML's solver caps tightly (measured <= 3e-4
+in qvel; a slow test).
+
+Teacher-forced checks: a native trajectory under random actions (raw N(0, 1) samples, as VariBAD's
+initial Gaussian policy passes them to its envs; MuJoCo clamps ctrl), and from each native state one
+env step of ours (MJX, float32) on the same raw action. Tolerances: qpos 2e-4 absolute, qvel
+2e-3 absolute + 2e-4 relative, reward 2e-3 (1 + |r|): float32 against float64 through a converged
+contact solve; a step that differs by a solver that stopped early (brax's 1-iteration setting)
+misses these by orders of magnitude (tests/test_mujoco_tasks.py measured up to 1.6 in qvel).
+
+Distributions: episode lengths under random actions from each side's own states (ours rolls out
+its own trajectories), compared by a two-sample KS test; the upside-down ant.
+
+CPU budget: one jitted vmapped step per task at B envs (module cache), a few hundred steps.
+"""
+
+from __future__ import annotations
+
+import copy
+import filecmp
+import importlib.resources
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from hyperjax_envs import make
+from hyperjax_envs.mujoco import MjxState, base
+from scipy import stats
+
+pytestmark = pytest.mark.usefixtures("fast_compile")
+
+OWN = importlib.resources.files("hyperjax_envs.mujoco") / "assets"
+XML = {
+    "cheetah_dir": "half_cheetah.xml",
+    "walker_params": "walker2d_varibad.xml",
+    "ant_dir": "ant.xml",
+    "humanoid_dir": "humanoid.xml",
+}
+NAMES = list(XML)
+B = 16  # envs per batched call (one compiled step per task serves every test here)
+
+
+# ----------------------------------------------------------------------------- native reference
+
+
+def native_model(name: str, task=None, solver: str = "newton", cone: str | None = None) -> mujoco.MjModel:
+    """The XML as MuJoCo compiles it; only humanoid's PGS is replaced (by `solver`), and the cone if given."""
+    with base.quiet_mujoco_compiler():
+        m = mujoco.MjModel.from_xml_path(str(OWN / XML[name]))
+    if cone is not None:
+        m.opt.cone = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}[cone]
+    if name == "humanoid_dir":
+        m.opt.solver = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "pgs": mujoco.mjtSolver.mjSOL_PGS}[solver]
+    if name == "walker_params" and task is not None:
+        for field in ("body_mass", "body_inertia", "geom_friction", "dof_damping"):
+            getattr(m, field)[:] = np.asarray(getattr(task, field), np.float64)
+    return m
+
+
+def body(m, name):
+    return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+
+
+def cfrc_ext(m, d):
+    e = copy.copy(d)
+    mujoco.mj_rnePostConstraint(m, e)
+    return e.cfrc_ext
+
+
+def tracked_xy(name, m, d):
+    if name == "ant_dir":
+        return d.xpos[body(m, "torso")][:2].copy()
+    if name == "humanoid_dir":
+        return ((m.body_mass[:, None] * d.xipos).sum(0) / m.body_mass.sum())[:2]
+    return np.zeros(2)
+
+
+def ref_reward_done(name, m, d0, d1, a, task, frame_skip):
+    """VariBAD's reward and termination on native states; `a` the raw action."""
+    a = np.asarray(a, np.float64)
+    dt = m.opt.timestep * frame_skip
+    if name == "cheetah_dir":
+        return float(task.direction) * (d1.qpos[0] - d0.qpos[0]) / dt - 0.05 * np.sum(a**2), False
+    if name == "walker_params":
+        height, angle = d1.qpos[1], d1.qpos[2]
+        r = (d1.qpos[0] - d0.qpos[0]) / dt + 1.0 - 1e-3 * np.sum(a**2)
+        return r, not (0.8 < height < 2.0 and -1.0 < angle < 1.0)
+    th = float(task.angle)
+    direction = np.array([np.cos(th), np.sin(th)])
+    disp = tracked_xy(name, m, d1) - tracked_xy(name, m, d0)
+    if name == "ant_dir":
+        contact = 0.5e-3 * np.sum(np.clip(cfrc_ext(m, d1), -1, 1) ** 2)
+        r = disp / dt @ direction - 0.5 * np.sum(a**2) - contact + 1.0
+        return r, not (np.isfinite(d1.qpos).all() and 0.2 <= d1.qpos[2] <= 1.0)
+    impact = min(0.5e-6 * np.sum(cfrc_ext(m, d1) ** 2), 10.0)
+    r = 0.25 * direction @ disp / m.opt.timestep - 0.1 * np.sum(d1.ctrl**2) - impact + 5.0
+    return r, bool(d1.qpos[2] < 1.0 or d1.qpos[2] > 2.0)
+
+
+def native_step(m, d, a, frame_skip):
+    """One env step: ctrl = the raw action mapped to the ctrlrange (MuJoCo clamps it)."""
+    lo, hi = m.actuator_ctrlrange.T
+    d.ctrl[:] = lo + (np.asarray(a, np.float64) + 1.0) * 0.5 * (hi - lo)
+    contact = False
+    for _ in range(frame_skip):
+        mujoco.mj_step(m, d)
+        contact |= d.ncon > 0
+    return contact
+
+
+# ----------------------------------------------------------------------------- ours, batched
+
+_CACHE: dict = {}
+
+
+def batched(name: str, **kwargs):
+    """(env, step, reset): jitted vmapped over B envs, one compile per distinct setting."""
+    key = (name, tuple(sorted(kwargs.items())))
+    if key not in _CACHE:
+        env = make(name, **kwargs)
+        step = jax.jit(jax.vmap(env.step, in_axes=(None, 0, 0)))
+        reset = jax.jit(jax.vmap(env.reset))
+        _CACHE[key] = (env, step, reset)
+    return _CACHE[key]
+
+
+def stack_states(states):
+    return jax.tree.map(lambda *x: jnp.stack(x), *states)
+
+
+def teacher_forced(name, n_steps, seed, solver="newton", **env_kwargs):
+    """Native trajectory of n_steps (B per call) and ours from each of its states. Returns records."""
+    env, step, reset = batched(name, **env_kwargs)
+    key = jax.random.PRNGKey(seed)
+    task = env.sample_task(key)
+    m = native_model(name, task, solver, env_kwargs.get("cone"))
+    d = mujoco.MjData(m)
+    s0, _ = reset(jax.random.split(key, B), stack_states([task] * B))
+    d.qpos[:], d.qvel[:] = np.asarray(s0.qpos[0]), np.asarray(s0.qvel[0])
+    mujoco.mj_forward(m, d)
+    rng = np.random.default_rng(seed)
+    records = []
+    for _ in range(n_steps // B):
+        ins, outs = [], []
+        for _ in range(B):
+            a = rng.standard_normal(m.nu).astype(np.float32)
+            d0 = copy.copy(d)
+            contact = native_step(m, d, a, env.frame_skip)
+            ins.append((d0, a))
+            outs.append((copy.copy(d), contact))
+        state = stack_states(
+            [
+                MjxState(
+                    jnp.asarray(d0.qpos, jnp.float32),
+                    jnp.asarray(d0.qvel, jnp.float32),
+                    jnp.asarray(d0.qacc_warmstart, jnp.float32),
+                    jnp.asarray(tracked_xy(name, m, d0), jnp.float32),
+                    task,
+                )
+                for d0, _ in ins
+            ]
+        )
+        new, obs, reward, term = step(key, state, jnp.asarray(np.stack([a for _, a in ins])))
+        for i, ((d0, a), (d1, contact)) in enumerate(zip(ins, outs, strict=True)):
+            r, done = ref_reward_done(name, m, d0, d1, a, task, env.frame_skip)
+            records.append(
+                dict(
+                    qpos=(np.asarray(new.qpos[i]), d1.qpos.copy()),
+                    qvel=(np.asarray(new.qvel[i]), d1.qvel.copy()),
+                    reward=(float(reward[i]), r),
+                    done=(bool(term[i]), done),
+                    contact=contact,
+                )
+            )
+        if not np.isfinite(d.qvel).all():
+            break
+    return records
+
+
+def assert_agrees(records, name, contact_bound=False):
+    """Tight agreement on every step; with `contact_bound`, steps with contacts only within a stated
+    bound (the ant under pyramidal cones, module docstring). Returns the worst differences."""
+    assert sum(r["contact"] for r in records) >= 4, "the trajectory should exercise contacts"
+    worst = {"qpos": 0.0, "qvel": 0.0, "reward": 0.0}
+    for i, rec in enumerate(records):
+        (q, q_ref), (v, v_ref), (r, r_ref) = rec["qpos"], rec["qvel"], rec["reward"]
+        if contact_bound and rec["contact"]:
+            assert np.abs(q - q_ref).max() < 0.05, (name, i)
+            assert np.abs(v - v_ref).max() < 0.15 * (1 + np.abs(v_ref).max()), (name, i)
+            assert abs(r - r_ref) < 0.5, (name, i)
+        else:
+            np.testing.assert_allclose(q, q_ref, rtol=0, atol=2e-4, err_msg=f"{name} step {i} qpos")
+            np.testing.assert_allclose(v, v_ref, rtol=2e-4, atol=2e-3, err_msg=f"{name} step {i} qvel")
+            assert abs(r - r_ref) <= 2e-3 * (1 + abs(r_ref)), (name, i, r, r_ref)
+            assert rec["done"][0] == rec["done"][1], (name, i)
+        for k in worst:
+            o, ref = rec[k]
+            worst[k] = max(worst[k], float(np.max(np.abs(np.asarray(o) - np.asarray(ref)))))
+    return worst
+
+
+def rollout_lengths(name, n_envs, seed, max_len=200):
+    """Episode lengths under raw N(0, 1) actions: ours (B envs per call, own states) and native."""
+    env, step, reset = batched(name)
+    ours = []
+    for c in range(n_envs // B):
+        key = jax.random.PRNGKey(1000 * seed + c)
+        keys = jax.random.split(key, B)
+        state, _ = reset(keys, jax.vmap(env.sample_task)(keys))
+        alive = np.ones(B, bool)
+        length = np.full(B, max_len)
+        for t in range(max_len):
+            key, k = jax.random.split(key)
+            state, _, _, term = step(k, state, jax.random.normal(k, (B, env.action_dim), jnp.float32))
+            ended = alive & np.asarray(term)
+            length[ended] = t + 1
+            alive &= ~ended
+            if not alive.any():
+                break
+        ours += length.tolist()
+    native = []
+    rng = np.random.default_rng(seed)
+    for i in range(n_envs):
+        task = env.sample_task(jax.random.PRNGKey(10_000 + i))
+        m = native_model(name, task)
+        d = mujoco.MjData(m)
+        s0, _ = env.reset(jax.random.PRNGKey(20_000 + 97 * seed + i), task)
+        d.qpos[:], d.qvel[:] = np.asarray(s0.qpos, np.float64), np.asarray(s0.qvel, np.float64)
+        mujoco.mj_forward(m, d)
+        n = max_len
+        for t in range(max_len):
+            d0 = copy.copy(d)
+            a = rng.standard_normal(m.nu)
+            native_step(m, d, a, env.frame_skip)
+            if ref_reward_done(name, m, d0, d, a, task, env.frame_skip)[1]:
+                n = t + 1
+                break
+        native.append(n)
+    return np.array(ours), np.array(native)
+
+
+# ----------------------------------------------------------------------------- the models
+
+
+@pytest.mark.parametrize("name", ["cheetah_dir", "ant_dir", "humanoid_dir"])
+def test_shipped_models_are_gymnasiums(name):
+    """The shipped copies equal the XMLs of the installed gymnasium (assets/PROVENANCE.md)."""
+    gym = pytest.importorskip("gymnasium")
+    installed = importlib.resources.files(gym) / "envs" / "mujoco" / "assets" / XML[name]
+    assert filecmp.cmp(str(OWN / XML[name]), str(installed), shallow=False)
+
+
+def test_reference_models_keep_their_xml_options():
+    """Default model = the XML's own integrator, timestep, contact filtering and margins."""
+    expect = {  # (integrator, timestep, frame_skip) of the reference
+        "cheetah_dir": (mujoco.mjtIntegrator.mjINT_EULER, 0.01, 5),
+        "walker_params": (mujoco.mjtIntegrator.mjINT_RK4, 0.004, 4),
+        "ant_dir": (mujoco.mjtIntegrator.mjINT_RK4, 0.01, 5),
+        "humanoid_dir": (mujoco.mjtIntegrator.mjINT_RK4, 0.003, 5),
+    }
+    for name in NAMES:
+        env = make(name)
+        assert env.model == "reference"
+        m, ref = env.compiled.mj, native_model(name)
+        integrator, timestep, frame_skip = expect[name]
+        assert m.opt.integrator == ref.opt.integrator == integrator
+        assert m.opt.timestep == ref.opt.timestep == timestep and env.frame_skip == frame_skip
+        assert m.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+        for field in ("geom_contype", "geom_conaffinity", "geom_condim", "geom_margin", "geom_friction", "body_mass"):
+            np.testing.assert_array_equal(getattr(m, field), getattr(ref, field), err_msg=f"{name} {field}")
+        assert env.compiled.mx.opt.integrator == integrator
+    assert make("walker_params").dt == pytest.approx(0.016)  # VariBAD's walker: 4 x 0.004 s
+    # all geoms of the reference ant may touch the floor (brax's: only four foot spheres)
+    ant, brax_ant = make("ant_dir").compiled.mj, make("ant_dir", model="brax").compiled.mj
+    assert (ant.geom_contype[1:] > 0).all() and ant.geom_margin[1:].min() == pytest.approx(0.01)
+    assert brax_ant.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+
+
+def test_bad_model_name_is_one_clear_error():
+    with pytest.raises(ValueError, match="unknown model 'gym'"):
+        make("ant_dir", model="gym")
+    with pytest.raises(ValueError, match="unknown solver 'pgs'"):
+        make("humanoid_dir", solver="pgs")
+
+
+# ----------------------------------------------------------------------------- per-step agreement
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_teacher_forced_steps_match_native(name):
+    # the humanoid falls slowly onto its feet (0.015 s per step): 2 calls to reach enough contact steps
+    records = teacher_forced(name, 2 * B if name == "humanoid_dir" else B, seed=0)
+    assert_agrees(records, name, contact_bound=name == "ant_dir")
+
+
+@pytest.mark.slow
+def test_ant_contact_steps_match_native_with_elliptic_cones():
+    """The ant's contact-step differences come from the orientation of MJX's capsule-plane contact
+    frames under pyramidal friction: with elliptic cones on both sides (at the XML's 100 / 50 solver
+    caps; elliptic cones need more Newton iterations than 10) every step agrees tightly."""
+    records = teacher_forced("ant_dir", 2 * B, seed=0, cone="elliptic", iterations=100, ls_iterations=50)
+    assert sum(r["contact"] for r in records) >= 4
+    assert_agrees(records, "ant_dir")
+
+
+def test_control_cost_is_charged_on_the_raw_action():
+    """Same next state for a and clip(a); rewards differ by exactly the cost difference."""
+    name = "ant_dir"
+    env, step, reset = batched(name)
+    keys = jax.random.split(jax.random.PRNGKey(4), B)
+    state, _ = reset(keys, jax.vmap(env.sample_task)(keys))
+    a = 2.5 * jax.random.normal(keys[0], (B, env.action_dim), jnp.float32)
+    clipped = jnp.clip(a, -1, 1)
+    s1, _, r1, _ = step(keys[0], state, a)
+    s2, _, r2, _ = step(keys[0], state, clipped)
+    np.testing.assert_array_equal(np.asarray(s1.qpos), np.asarray(s2.qpos))
+    gap = env.ctrl_cost_weight * (jnp.sum(a * a, -1) - jnp.sum(clipped * clipped, -1))
+    assert float(gap.min()) > 1.0
+    np.testing.assert_allclose(np.asarray(r2 - r1), np.asarray(gap), rtol=1e-5, atol=1e-4)
+
+
+# ----------------------------------------------------------------------------- distributions
+
+
+@pytest.mark.parametrize("name", ["ant_dir", "walker_params"])
+def test_random_action_episode_lengths_match_native(name):
+    ours, native = rollout_lengths(name, B, seed=0)
+    assert stats.ks_2samp(ours, native).pvalue > 0.01, (np.sort(ours), np.sort(native))
+
+
+def test_upside_down_ant_rests_on_its_back():
+    """Started upside down, gym's ant lies on its torso and legs (z about 0.27); it must neither sink
+    through the floor nor terminate, and must end where native MuJoCo ends."""
+    env, step, _ = batched("ant_dir")
+    m = native_model("ant_dir")
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    d.qpos[3:7] = [0.0, 1.0, 0.0, 0.0]  # 180 degrees about x
+    mujoco.mj_forward(m, d)
+    task = env.sample_task(jax.random.PRNGKey(0))
+    state = stack_states(
+        [
+            MjxState(
+                jnp.asarray(d.qpos, jnp.float32),
+                jnp.zeros(m.nv, jnp.float32),
+                jnp.zeros(m.nv, jnp.float32),
+                jnp.asarray(d.qpos[:2], jnp.float32),
+                task,
+            )
+        ]
+        * B
+    )
+    zeros = np.zeros(m.nu)
+    for t in range(40):
+        native_step(m, d, zeros, env.frame_skip)
+        state, _, _, term = step(jax.random.PRNGKey(0), state, jnp.zeros((B, m.nu), jnp.float32))
+        assert not bool(term[0]), t
+    assert 0.2 < d.qpos[2] < 0.35
+    assert abs(float(state.qpos[0, 2]) - d.qpos[2]) < 5e-3
+
+
+# ----------------------------------------------------------------------------- longer versions
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+def test_teacher_forced_long(name):
+    for seed in (1, 2, 3):
+        worst = assert_agrees(teacher_forced(name, 12 * B, seed), name, contact_bound=name == "ant_dir")
+        print(name, seed, worst)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["ant_dir", "walker_params", "humanoid_dir"])
+def test_random_action_episode_lengths_long(name):
+    ours, native = rollout_lengths(name, 4 * B, seed=1)
+    assert stats.ks_2samp(ours, native).pvalue > 0.01, (np.sort(ours), np.sort(native))
+
+
+@pytest.mark.slow
+def test_humanoid_newton_against_the_xmls_pgs():
+    """The humanoid's solver switch (PGS 50 in the XML, which MJX lacks) measured: ours vs native PGS."""
+    records = teacher_forced("humanoid_dir", 4 * B, seed=0, solver="pgs")
+    worst = max(float(np.max(np.abs(r["qvel"][0] - r["qvel"][1]))) for r in records)
+    rworst = max(abs(r["reward"][0] - r["reward"][1]) for r in records)
+    print(f"humanoid vs native PGS: max |qvel diff| {worst:.3g}, max |reward diff| {rworst:.3g}")
+    assert rworst < 0.5
