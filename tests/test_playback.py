@@ -57,3 +57,16 @@ def test_bad_requests_get_one_line_and_exit_2(trained, tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and all(line.startswith("hyperjax: error: ") for line in err)
     assert "out of range" in err[1]
+
+
+def test_wandb_logging_offline_records_the_runs_scalars(tmp_path, monkeypatch):
+    pytest.importorskip("wandb")
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    out = tmp_path / "grid_rl2"
+    run("grid_rl2", TINY, 1, out, progress=False, wandb="hyperjax-test")
+    run_id = (out / "wandb_run_id").read_text().strip()
+    runs = list((out / "wandb").glob(f"offline-run-*-{run_id}"))
+    assert len(runs) == 1
+    summary = json.loads((runs[0] / "files" / "wandb-summary.json").read_text())
+    assert summary["frames"] == TINY.total_frames and "eval_return/mean" in summary and "loss/value_loss" in summary

@@ -95,6 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="replace the run in --out, once the new one has compiled; the old one is moved to "
                             "a sibling <out>.replaced-<UTC time>")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.add_argument("--wandb", default=None, metavar="PROJECT",
+                     help="also log to Weights & Biases project PROJECT (the wandb extra; WANDB_MODE=offline logs "
+                          "locally)")
     run.add_argument("--devices", type=_positive_int(4096), default=None,
                      help="local devices to spread members or envs over (default: all)")
     conf = sub.add_parser("config", help="every config field of an experiment: key, type, value, help")
@@ -160,7 +163,8 @@ def _train(args, config) -> int:
     out = args.out or Path("runs") / args.experiment
     try:
         summary = run(args.experiment, config, args.seeds, out, lrs=args.lrs, resume=args.resume,
-                      overwrite=args.overwrite, progress=not args.quiet, devices=args.devices, inits=args.inits)
+                      overwrite=args.overwrite, progress=not args.quiet, devices=args.devices, inits=args.inits,
+                      wandb=args.wandb)
     except TrainingFailed as e:
         return _error(e, EXIT_FAILED)
     except (RunError, ConfigError) as e:
@@ -313,6 +317,11 @@ def main(argv: list[str] | None = None) -> int:
         return _error(e)
     if not args.experiment:
         return _error("the run command needs an experiment name (see: hyperjax list)")
+    if args.wandb:
+        import importlib.util
+
+        if importlib.util.find_spec("wandb") is None:
+            return _error("--wandb needs the wandb package: pip install -e '.[wandb]'")
     _cpu_hint(args, config)
     return _train(args, config)
 

@@ -1,4 +1,4 @@
-"""Per-chunk logs: one `metrics.csv` row per chunk, and TensorBoard event files."""
+"""Per-chunk logs: one `metrics.csv` row per chunk, TensorBoard event files, and optionally Weights & Biases."""
 
 from __future__ import annotations
 
@@ -69,7 +69,7 @@ class MetricsLog:
 
     def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
                  groups: dict[str, slice | list[int]] | None = None, frames_per_chunk: int = 1,
-                 evaluation: bool = False, success: bool = False):
+                 evaluation: bool = False, success: bool = False, wandb=None):
         self.groups = groups or {}
         self.labels = labels
         self.evaluation = evaluation
@@ -101,6 +101,7 @@ class MetricsLog:
             self._tb = SummaryWriter(str(Path(out) / "tensorboard"), **purge)
         except ImportError:  # optional: the CSV is the record
             pass
+        self._wandb = wandb  # a wandb Run, or None
 
     def aggregates(self, metrics: dict) -> dict[str, float]:
         """{column: value} of every metric column for one chunk's per-member `metrics`."""
@@ -144,9 +145,15 @@ class MetricsLog:
                 if math.isfinite(v):
                     self._tb.add_scalar(f"loss/{k}", v, frames)
             self._tb.add_scalar("perf/env_steps_per_second", sps, frames)
+        if self._wandb is not None:  # the same scalars, finite ones only
+            scalars = {f"{name}/mean": means[name] for _, name, _ in series}
+            scalars |= {f"loss/{k}": v for k, v in values.items()} | {"perf/env_steps_per_second": sps}
+            self._wandb.log({k: v for k, v in scalars.items() if math.isfinite(v)} | {"frames": frames, "chunk": chunk})
         return means["eval_return" if self.evaluation else "return"]
 
     def close(self):
         self._file.close()
         if self._tb is not None:
             self._tb.close()
+        if self._wandb is not None:
+            self._wandb.finish()

@@ -403,8 +403,23 @@ class _Loop:
         self.ckpt.close()
 
 
+def _wandb_run(out: Path, experiment: str, config: Config, members: Members, project: str):
+    """A Weights & Biases run for `out` (`WANDB_MODE=offline` to log locally), resumed under the id it saved in
+    `out/wandb_run_id` where a previous run of this directory logged."""
+    import uuid
+
+    import wandb
+
+    id_file = out / "wandb_run_id"
+    run_id = id_file.read_text().strip() if id_file.exists() else uuid.uuid4().hex[:12]
+    id_file.write_text(run_id)
+    return wandb.init(project=project, name=f"{experiment}:{out.name}", id=run_id, resume="allow", dir=str(out),
+                      config={"experiment": experiment, "seeds": members.seeds, "lrs": list(members.lrs),
+                              "inits": list(members.inits), **config.to_dict()})
+
+
 def _open(out: Path, experiment: str, config: Config, members: Members, start: _Start, success: bool,
-          **loop) -> _Loop:
+          wandb: str | None = None, **loop) -> _Loop:
     """The first writes of a run: archive what it replaces, set damaged checkpoints aside, write config.json,
     truncate diverged.json, metrics.csv and TensorBoard to the starting chunk, open the checkpointer."""
     from hyperjax.checkpoint import Checkpointer
@@ -422,7 +437,8 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
         rundir.write_diverged(out, diverged)
     log = MetricsLog(out, members.labels, keep_chunks=start.chunk, groups=members.lr_groups(),
                      frames_per_chunk=config.chunk_updates * config.steps_per_update,
-                     evaluation=bool(config.eval_every), success=success)
+                     evaluation=bool(config.eval_every), success=success,
+                     wandb=_wandb_run(out, experiment, config, members, wandb) if wandb else None)
     return _Loop(out, experiment, config, members, chunk=start.chunk, ckpt=Checkpointer(out / rundir.CHECKPOINTS),
                  log=log, tracker=DivergenceTracker(members.labels, diverged),
                  policy=SavePolicy(config.checkpoint_every, config.checkpoint_min_seconds, time.perf_counter()),
@@ -504,7 +520,7 @@ def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, device
 def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[float] | None = None,
         resume: bool = False, overwrite: bool = False, progress: bool = True, devices: int | None = None,
         progress_fn: Callable[[Progress], None] | None = None, log_fn: Callable[[str], None] = note,
-        inits: list[str] | None = None) -> dict:
+        inits: list[str] | None = None, wandb: str | None = None) -> dict:
     """Train `seeds` seeds (x `lrs`, x initialisation schemes `inits`) of `config`, vmapped, into the run
     directory `out`, on the first `devices` local devices (None: all; see parallel.py). `resume`: continue the
     run in `out` with its saved config. `overwrite`: replace the run in `out`, moving it to a sibling first
@@ -537,8 +553,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         bar = ProgressBar(experiment, config.total_frames, start.chunk * config.chunk_updates
                           * config.steps_per_update, enabled=progress) if progress_fn is None else None
         success = hasattr((trainer.eval_trial or trainer.trial).env, "success")
-        lp = _open(out, experiment, config, members, start, success, state=state, chunk_fn=chunk_fn, signals=signals,
-                   progress_fn=progress_fn or bar, log_fn=log_fn)
+        lp = _open(out, experiment, config, members, start, success, wandb, state=state, chunk_fn=chunk_fn,
+                   signals=signals, progress_fn=progress_fn or bar, log_fn=log_fn)
         try:
             stopped = _run_chunks(lp)
         except KeyboardInterrupt:
