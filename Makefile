@@ -15,13 +15,13 @@ SET    ?=
 
 RUN_ARGS := --seeds $(SEEDS) $(if $(FRAMES),--frames $(FRAMES)) $(if $(OUT),--out $(OUT)) $(if $(SET),--set $(SET))
 
-.PHONY: help install metaworld run list report test test-fast notebook notebook-check bench bench-gpu lint clean
+.PHONY: help install metaworld run list report test test-all notebook notebook-check bench bench-gpu lint clean
 
 help:
 	@echo "make run [EXP=name] [SEEDS=n] [FRAMES=n] [OUT=dir] [SET=\"k=v ...\"]  train an experiment"
 	@echo "         (default: EXP=grid_bias FRAMES=2e6, the paper's method in a few minutes)"
 	@echo "make metaworld  install native Meta-World (optional; envs/metaworld/ and its tests use it)"
-	@echo "make list | test | test-fast | notebook [NOTEBOOK_RUN=dir] | notebook-check | bench | bench-gpu | lint | clean"
+	@echo "make list | test | test-all | notebook [NOTEBOOK_RUN=dir] | notebook-check | bench | bench-gpu | lint | clean"
 
 $(BIN)/hyperjax: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -51,11 +51,13 @@ REPORT ?= results/report
 report: install
 	$(BIN)/hyperjax report $(RUNS) --out $(REPORT)
 
+# the suite CI runs (within its time budget on 2 cores); test-all adds the `slow` ones (learning runs, long
+# physics checks, the reference MuJoCo models' compile-heavy cases)
 test: install
-	$(BIN)/python -m pytest -q
-
-test-fast: install
 	$(BIN)/python -m pytest -q -m "not slow"
+
+test-all: install
+	$(BIN)/python -m pytest -q
 
 # The analysis notebook on a run directory (trained first if missing: grid_bias, one seed, 4e6 frames: 7-12 min on 2 cores)
 NOTEBOOK_RUN ?= runs/grid_bias

@@ -57,7 +57,10 @@ def digest(name: str) -> list[str]:
     return sorted(hashlib.sha256(np.asarray(x).tobytes()).hexdigest()[:16] for x in learned_parameters(state))
 
 
-@pytest.mark.parametrize("name", sorted(CASES))
+SLOW = {"cheetah_dir_standard"}  # the reference cheetah's physics compiles for minutes on a 2-core CPU
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(CASES)])
 def test_fixed_seed_parameters_are_bit_identical_to_the_pin(name):
     pins = json.loads(PINS.read_text())
     if pins["versions"] != versions():
