@@ -46,13 +46,6 @@ class AntDir(base.MjxTask):
     healthy_reward: float = 1.0
     healthy_z_range: tuple[float, float] = (0.2, 1.0)
     reset_noise_scale: float = 0.1
-    model: str = "reference"  # "reference" (gym's ant) | "brax" (brax's ant, for speed studies)
-    solver: str | None = None  # None: the model's setting (base.PHYSICS)
-    iterations: int | None = None
-    ls_iterations: int | None = None
-    eulerdamp: bool | None = None
-    integrator: str | None = None
-    cone: str | None = None
 
     obs_dim: int = 27
     action_dim: int = 8

@@ -69,6 +69,7 @@ import functools
 import importlib.resources
 import pathlib
 import warnings
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import jax
@@ -234,10 +235,19 @@ def compiled(physics: Physics) -> Compiled:
     return Compiled(m, mx, data0, m.qpos0.astype(np.float32), lo, hi, float(m.opt.timestep))
 
 
+@dataclass(frozen=True)
 class MjxTask:
-    """What every MJX task dataclass shares. Subclasses define the class attribute `robot` and the
-    fields `model` ("reference" | "brax"), `frame_skip` and the overrides `solver`, `iterations`,
-    `ls_iterations`, `eulerdamp`, `integrator`, `cone` (None: the model's setting from `PHYSICS`)."""
+    """What every MJX task dataclass shares: the model it simulates and the overrides of its physics options
+    (None: the model's setting from `PHYSICS`). Subclasses define the class attribute `robot` and the field
+    `frame_skip`."""
+
+    model: str = "reference"  # "reference": the model VariBAD ran | "brax": brax's copy, for speed studies
+    solver: str | None = None
+    iterations: int | None = None
+    ls_iterations: int | None = None
+    eulerdamp: bool | None = None
+    integrator: str | None = None
+    cone: str | None = None
 
     def __post_init__(self):
         if self.model not in MODELS:

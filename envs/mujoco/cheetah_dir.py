@@ -43,13 +43,6 @@ class CheetahDir(base.MjxTask):
     ctrl_cost_weight: float = 0.05
     reset_noise_scale: float = 0.1
     include_torso_pos: bool = True
-    model: str = "reference"  # "reference" (gym's half_cheetah) | "brax" (brax's copy, for speed studies)
-    solver: str | None = None  # None: the model's setting (base.PHYSICS)
-    iterations: int | None = None
-    ls_iterations: int | None = None
-    eulerdamp: bool | None = None
-    integrator: str | None = None
-    cone: str | None = None
 
     action_dim: int = 6
     discrete: bool = False

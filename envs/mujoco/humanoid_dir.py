@@ -55,13 +55,6 @@ class HumanoidDir(base.MjxTask):
     healthy_reward: float = 5.0
     healthy_z_range: tuple[float, float] = (1.0, 2.0)
     reset_noise_scale: float = 1e-2
-    model: str = "reference"  # "reference" (gym's humanoid) | "brax" (brax's copy, for speed studies)
-    solver: str | None = None  # None: the model's setting (base.PHYSICS)
-    iterations: int | None = None
-    ls_iterations: int | None = None
-    eulerdamp: bool | None = None
-    integrator: str | None = None
-    cone: str | None = None
 
     obs_dim: int = 376
     action_dim: int = 17

@@ -61,13 +61,6 @@ class WalkerParams(base.MjxTask):
     healthy_z_range: tuple[float, float] = (0.8, 2.0)
     healthy_angle_range: tuple[float, float] = (-1.0, 1.0)
     reset_noise_scale: float = 5e-3
-    model: str = "reference"  # "reference" (VariBAD's walker) | "brax" (brax's copy, for speed studies)
-    solver: str | None = None  # None: the model's setting (base.PHYSICS)
-    iterations: int | None = None
-    ls_iterations: int | None = None
-    eulerdamp: bool | None = None
-    integrator: str | None = None
-    cone: str | None = None
 
     obs_dim: int = 17
     action_dim: int = 6
