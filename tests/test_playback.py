@@ -59,14 +59,31 @@ def test_bad_requests_get_one_line_and_exit_2(trained, tmp_path, capsys):
     assert "out of range" in err[1]
 
 
-def test_wandb_logging_offline_records_the_runs_scalars(tmp_path, monkeypatch):
+def test_wandb_logging_records_each_chunks_scalars(tmp_path, monkeypatch):
+    """--wandb: each chunk's scalars go to the W&B run (a recording stand-in here), and an offline run of the
+    real package writes its run file into the run directory."""
+    import hyperjax.runner as runner
+
+    logged = []
+
+    class Recording:
+        def log(self, scalars):
+            logged.append(scalars)
+
+        def finish(self):
+            logged.append("finished")
+
+    monkeypatch.setattr(runner, "_wandb_run", lambda *args: Recording())
+    run("grid_rl2", TINY, 1, tmp_path / "recorded", progress=False, wandb="hyperjax-test")
+    assert logged[-1] == "finished" and [x["chunk"] for x in logged[:-1]] == [0, 1]
+    assert {"eval_return/mean", "return/mean", "loss/value_loss", "frames"} <= set(logged[-2])
+    monkeypatch.undo()
+
     pytest.importorskip("wandb")
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")
-    out = tmp_path / "grid_rl2"
+    out = tmp_path / "offline"
     run("grid_rl2", TINY, 1, out, progress=False, wandb="hyperjax-test")
     run_id = (out / "wandb_run_id").read_text().strip()
-    runs = list((out / "wandb").glob(f"offline-run-*-{run_id}"))
-    assert len(runs) == 1
-    summary = json.loads((runs[0] / "files" / "wandb-summary.json").read_text())
-    assert summary["frames"] == TINY.total_frames and "eval_return/mean" in summary and "loss/value_loss" in summary
+    files = list((out / "wandb").glob(f"offline-run-*-{run_id}/run-{run_id}.wandb"))
+    assert len(files) == 1 and files[0].stat().st_size > 0
