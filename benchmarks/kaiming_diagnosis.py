@@ -33,5 +33,6 @@ for name in sys.argv[1:]:
         finite = [bool(all(jnp.all(jnp.isfinite(x[i])) for x in jax.tree.leaves(s2.params))) for i in range(5)]
         print(f"{name} {precision}: envs {cfg.num_envs} |mean action| max {float(jnp.abs(t.action).max()):.3g} "
               f"logp min {float(t.log_prob.min()):.3g}; approx_kl per epoch-minibatch (seed 0) "
-              f"{np.asarray(parts['approx_kl'][0]).ravel()[:6]}; params finite per seed {finite}; {time.time()-t0:.0f} s",
+              f"{np.asarray(parts['approx_kl'][0]).ravel()[:6]}; params finite per seed {finite}; "
+              f"{time.time() - t0:.0f} s",
               flush=True)
