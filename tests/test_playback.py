@@ -54,9 +54,10 @@ def test_render_writes_an_animated_gif_of_one_trial(trained, tmp_path, capsys):
 def test_bad_requests_get_one_line_and_exit_2(trained, tmp_path, capsys):
     assert main(["eval", str(tmp_path / "nowhere")]) == 2
     assert main(["render", str(trained), "--task", "99"]) == 2
+    assert main(["eval", str(trained), "--test"]) == 2  # Grid-World has no held-out split
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and all(line.startswith("hyperjax: error: ") for line in err)
-    assert "out of range" in err[1]
+    assert len(err) == 3 and all(line.startswith("hyperjax: error: ") for line in err)
+    assert "out of range" in err[1] and "no held-out split" in err[2]
 
 
 def test_wandb_logging_records_each_chunks_scalars(tmp_path, monkeypatch):

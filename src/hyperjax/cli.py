@@ -105,6 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="evaluate a trained run's members on fresh tasks (writes RUN/eval.json)")
     ev.add_argument("run", type=Path)
     ev.add_argument("--tasks", type=_positive_int(2**20), default=16, help="fresh tasks, one whole trial each")
+    ev.add_argument("--test", action="store_true", help="the task's held-out test variations (e.g. Meta-World)")
     ev.add_argument("--sample", action="store_true", help="sampled actions instead of the policy's mode")
     ev.add_argument("--seed", type=int, default=0, help="the seed the tasks are drawn from")
     ren = sub.add_parser("render", help="a video of one trial of a trained (or the initial) policy")
@@ -220,7 +221,7 @@ def _eval(args) -> int:
 
     run = _load(args.run)
     try:
-        result = evaluate_run(run, tasks=args.tasks, greedy=not args.sample, seed=args.seed)
+        result = evaluate_run(run, tasks=args.tasks, greedy=not args.sample, seed=args.seed, test=args.test)
     except PlaybackError as e:
         return _error(e)
     print(eval_table(result))

@@ -23,15 +23,26 @@ class PlaybackError(RuntimeError):
     """A run or a request that cannot be evaluated or rendered; one line for the user."""
 
 
-def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0) -> dict:
-    """Every member of `run` on the same `tasks` fresh tasks (one whole trial each, drawn from `seed`):
-    per member the mean and s.e. over tasks of the trial return, and the mean and s.e. over members."""
+def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0, test: bool = False) -> dict:
+    """Every member of `run` on the same `tasks` fresh tasks (one whole trial each, drawn from `seed`) of the
+    run's evaluation split (`test`: the task's held-out split): per member the mean and s.e. over tasks of
+    the trial return (and the fraction of episodes solved, for tasks with a success criterion), and the mean
+    and s.e. over members."""
+    from hyperjax.config import ConfigError
+    from hyperjax.train import make_train
+
     if tasks < 1:
         raise PlaybackError(f"--tasks must be at least 1, got {tasks}")
+    trainer = run.trainer
+    if test and run.config.eval_split != "test":
+        try:
+            trainer = make_train(run.config.replace(eval_split="test"), run.members.inits)
+        except ConfigError as e:
+            raise PlaybackError(f"--test: {e}") from None
     keys = jnp.stack([jax.random.PRNGKey(seed)] * run.members.size)
-    evaluate = jax.jit(jax.vmap(partial(run.trainer.evaluate, tasks=tasks, greedy=greedy)))
+    evaluate = jax.jit(jax.vmap(partial(trainer.evaluate, tasks=tasks, greedy=greedy)))
     result = jax.device_get(evaluate(run.state, keys))  # (members, tasks) each
-    with_success = hasattr((run.trainer.eval_trial or run.trainer.trial).env, "success")
+    with_success = hasattr((trainer.eval_trial or trainer.trial).env, "success")
     members = {}
     for i, label in enumerate(run.labels):
         r = np.asarray(result["return"][i])
@@ -40,7 +51,7 @@ def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0) -> di
         if with_success:
             members[label]["success"] = float(np.mean(result["success"][i]))
     mean, se = mean_se([m["return_mean"] for m in members.values()])
-    split = run.config.eval_split
+    split = "test" if test else run.config.eval_split
     return {"run": str(run.path), "experiment": run.experiment, "checkpoint": run.step, "tasks": tasks,
             "split": split, "greedy": greedy, "seed": seed, "return_mean": mean, "return_se": se,
             "members": members}
