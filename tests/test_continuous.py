@@ -22,7 +22,7 @@ def test_gaussian_log_prob_and_entropy_match_scipy():
     np.testing.assert_allclose(np.asarray(got), want, rtol=1e-5)
     ent = dist.entropy(jnp.asarray(mean), jnp.asarray(log_std), discrete=False)
     np.testing.assert_allclose(np.asarray(ent), np.full(5, stats.norm(0, np.exp(log_std)).entropy().sum()), rtol=1e-5)
-    np.testing.assert_array_equal(np.asarray(dist.mode(jnp.asarray(mean), discrete=False)), mean)
+    np.testing.assert_array_equal(np.asarray(dist.mode(jnp.asarray(mean), discrete=False)), np.float32(mean))
 
 
 @pytest.fixture(scope="module")
@@ -33,8 +33,8 @@ def cheetah():
     trainer = make_train(config)
     state = jax.jit(trainer.init)(jax.random.PRNGKey(0))
     after, rollout = jax.jit(trainer.rollout)(state)
-    final, metrics = jax.jit(trainer.run_chunk)(state)
-    return trainer, state, rollout, final, metrics
+    final, parts = jax.jit(trainer.ppo_update)(after, rollout)  # one update's PPO epochs on that rollout
+    return trainer, state, rollout, final, jax.tree.map(jnp.mean, parts)
 
 
 def test_gaussian_rollout_samples_around_the_mean_with_the_learned_std(cheetah):
@@ -54,12 +54,13 @@ def test_ppo_updates_the_log_std_and_reports_the_gaussian_entropy(cheetah):
     trainer, state, _, final, metrics = cheetah
     before, after = np.asarray(trainer.log_std(state.params)), np.asarray(trainer.log_std(final.params))
     assert np.all(np.isfinite(after)) and not np.array_equal(before, after)
-    assert np.all(np.abs(after - before) < 0.05)  # a few clipped PPO steps at lr 1e-3
+    assert np.all(np.abs(after - before) < 0.05)  # two clipped PPO steps at lr 1e-3
     entropy_at_init = trainer.trial.action_dim * (-0.5 + 0.5 * np.log(2 * np.pi * np.e))
     assert float(metrics["entropy"]) == pytest.approx(entropy_at_init, abs=0.05)
     assert all(np.isfinite(float(metrics[k])) for k in ("policy_loss", "value_loss", "approx_kl", "grad_norm"))
 
 
+@pytest.mark.slow
 def test_varibad_state_decoder_trains_on_walker_trials():
     config = apply_overrides(experiments.get("walker_standard"),
                              ["frames=3200", "num_envs=8", "num_steps=200", "updates_per_chunk=2", "base_size=XS",

@@ -299,7 +299,11 @@ def test_bad_model_name_is_one_clear_error():
 # ----------------------------------------------------------------------------- per-step agreement
 
 
-@pytest.mark.parametrize("name", NAMES)
+SLOW_COMPILES = ("ant_dir", "humanoid_dir")  # their reference models compile for a minute or more on 2 cores
+
+
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_COMPILES else n
+                                  for n in NAMES])
 def test_teacher_forced_steps_match_native(name):
     # the humanoid falls slowly onto its feet (0.015 s per step): 2 calls to reach enough contact steps
     records = teacher_forced(name, 2 * B if name == "humanoid_dir" else B, seed=0)
@@ -335,7 +339,7 @@ def test_control_cost_is_charged_on_the_raw_action():
 # ----------------------------------------------------------------------------- distributions
 
 
-@pytest.mark.parametrize("name", ["ant_dir", "walker_params"])
+@pytest.mark.parametrize("name", [pytest.param("ant_dir", marks=pytest.mark.slow), "walker_params"])
 def test_random_action_episode_lengths_match_native(name):
     ours, native = rollout_lengths(name, B, seed=0)
     assert stats.ks_2samp(ours, native).pvalue > 0.01, (np.sort(ours), np.sort(native))

@@ -388,6 +388,7 @@ def test_cpu_cholesky_is_scoped_to_the_envs_physics():
     assert "stablehlo.cholesky" in step_hlo and "lapack_spotrf" not in step_hlo  # (its triangular solves stay LAPACK)
 
 
+@pytest.mark.slow  # a minute of compile and 1024 envs on 2 cores
 def test_vmapped_cheetah_step_at_1024_envs_finishes_on_cpu():
     """The hang itself: with jaxlib 0.10's LAPACK Cholesky, 5 vmapped cheetah env steps (25 `mjx.step`s) at
     1024 envs never returned on a 2-core machine (two factorisations blocking both pool threads). A

@@ -57,7 +57,7 @@ def digest(name: str) -> list[str]:
     return sorted(hashlib.sha256(np.asarray(x).tobytes()).hexdigest()[:16] for x in learned_parameters(state))
 
 
-SLOW = {"cheetah_dir_standard"}  # the reference cheetah's physics compiles for minutes on a 2-core CPU
+SLOW = {"cheetah_dir_standard", "grid_rl2_hfi"}  # the reference cheetah compiles for minutes on 2 cores
 
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(CASES)])

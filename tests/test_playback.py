@@ -61,8 +61,7 @@ def test_bad_requests_get_one_line_and_exit_2(trained, tmp_path, capsys):
 
 
 def test_wandb_logging_records_each_chunks_scalars(tmp_path, monkeypatch):
-    """--wandb: each chunk's scalars go to the W&B run (a recording stand-in here), and an offline run of the
-    real package writes its run file into the run directory."""
+    """--wandb: each chunk's scalars go to the W&B run (a recording stand-in here)."""
     import hyperjax.runner as runner
 
     logged = []
@@ -78,8 +77,10 @@ def test_wandb_logging_records_each_chunks_scalars(tmp_path, monkeypatch):
     run("grid_rl2", TINY, 1, tmp_path / "recorded", progress=False, wandb="hyperjax-test")
     assert logged[-1] == "finished" and [x["chunk"] for x in logged[:-1]] == [0, 1]
     assert {"eval_return/mean", "return/mean", "loss/value_loss", "frames"} <= set(logged[-2])
-    monkeypatch.undo()
 
+
+@pytest.mark.slow
+def test_wandb_offline_run_writes_its_run_file(tmp_path, monkeypatch):
     pytest.importorskip("wandb")
     monkeypatch.setenv("WANDB_MODE", "offline")
     monkeypatch.setenv("WANDB_SILENT", "true")

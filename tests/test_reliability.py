@@ -310,8 +310,10 @@ def test_bad_numbers_exit_2_with_one_line(args, message, tmp_path, capsys):
 
 
 def test_frames_beyond_the_update_counter_are_refused_before_compiling(tmp_path, capsys):
-    code, err = cli(["run", "grid_rl2", "--out", str(tmp_path / "r"), "--set", "frames=1e30"], capsys)
+    code, err = cli(["run", "grid_rl2", "--out", str(tmp_path / "r"), "--set", "frames=1e13"], capsys)
     assert code == 2 and len(err.splitlines()) == 1 and "more than a run can count" in err, err
+    code, err = cli(["run", "grid_rl2", "--out", str(tmp_path / "r"), "--set", "frames=1e30"], capsys)
+    assert code == 2 and len(err.splitlines()) == 1 and "frames" in err and "at most" in err, err  # its range
     assert not (tmp_path / "r").exists()
 
 
@@ -406,8 +408,8 @@ def test_every_member_diverged_exits_3_not_2(tmp_path, monkeypatch, capsys):
 
     original = Trainer.run_chunk
 
-    def poisoned(self, state):
-        state, metrics = original(self, state)
+    def poisoned(self, state, chunk=0):
+        state, metrics = original(self, state, chunk)
         return state, dict(metrics, value_loss=jnp.float32(jnp.nan))
 
     monkeypatch.setattr(Trainer, "run_chunk", poisoned)
