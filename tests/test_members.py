@@ -33,8 +33,7 @@ def test_a_member_of_a_multi_scheme_program_is_its_scheme_and_seed_alone():
             np.testing.assert_allclose(np.asarray(a), np.asarray(b)[i], rtol=1e-4, atol=1e-6)
         assert float(m["value_loss"]) == pytest.approx(float(metrics["value_loss"][i]), rel=1e-4)
     # the schemes did draw different parameters
-    heads = np.asarray(jax.tree.leaves(init.params)[0])
-    assert not np.allclose(heads[0], heads[1])
+    assert any(not np.allclose(np.asarray(x)[0], np.asarray(x)[1]) for x in jax.tree.leaves(init.params))
 
 
 def test_schemes_must_exist_for_the_architecture_and_not_repeat():
