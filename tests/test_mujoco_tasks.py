@@ -188,7 +188,7 @@ def test_cheetah_direction_flips_velocity_term(jitted):
     assert set(np.unique(np.asarray(tasks)).tolist()) == {-1.0, 1.0}
 
 
-@pytest.mark.parametrize("name", ["ant_dir", "humanoid_dir"])
+@pytest.mark.parametrize("name", ["ant_dir", pytest.param("humanoid_dir", marks=pytest.mark.slow)])  # its compile
 def test_direction_reward_follows_angle(name, jitted):
     J = jitted(name)
     env = J.env
