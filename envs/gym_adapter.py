@@ -102,7 +102,20 @@ def _jitted(trial: Trial, fixed_task: bool):
     return reset, step
 
 
-class GymnasiumEnv(gymnasium.Env):
+class _KeyedReset:
+    """The randomness of both adapters: a JAX key made at the first reset (nothing runs in JAX before, so the
+    adapter can be created before a fork), re-seeded by `reset(seed=...)`, split at every reset."""
+
+    def _reset_key(self, seed: int | None) -> jax.Array:
+        if _forked_after_jax:
+            raise RuntimeError(FORK_ERROR)
+        if seed is not None or self._key is None:
+            self._key = jax.random.PRNGKey(self._seed if seed is None else seed)
+        self._key, key = jax.random.split(self._key)
+        return key
+
+
+class GymnasiumEnv(_KeyedReset, gymnasium.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, trial_or_env, task: Any = None, seed: int = 0):
@@ -114,12 +127,8 @@ class GymnasiumEnv(gymnasium.Env):
         self._state = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if _forked_after_jax:
-            raise RuntimeError(FORK_ERROR)
         super().reset(seed=seed)
-        if seed is not None or self._key is None:
-            self._key = jax.random.PRNGKey(self._seed if seed is None else seed)
-        self._key, key = jax.random.split(self._key)
+        key = self._reset_key(seed)
         self._state, obs = self._reset_fn(key, self.task)
         return np.asarray(obs, np.float32), {}
 
@@ -142,7 +151,7 @@ class GymnasiumEnv(gymnasium.Env):
         return None if self._state is None else jax.tree.map(np.asarray, self._state.task)
 
 
-class JaxVectorEnv(gymnasium.vector.VectorEnv):
+class JaxVectorEnv(_KeyedReset, gymnasium.vector.VectorEnv):
     """`num_envs` trials of one task distribution, reset and stepped together in one jitted, vmapped call."""
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.SAME_STEP}
@@ -162,12 +171,8 @@ class JaxVectorEnv(gymnasium.vector.VectorEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start a trial in every env; returns (observations (num_envs, obs_dim), {})."""
-        if _forked_after_jax:
-            raise RuntimeError(FORK_ERROR)
         super().reset(seed=seed)
-        if seed is not None or self._key is None:
-            self._key = jax.random.PRNGKey(self._seed if seed is None else seed)
-        self._key, key = jax.random.split(self._key)
+        key = self._reset_key(seed)
         self._state, obs = self._reset_fn(jax.random.split(key, self.num_envs), self.task)
         return np.asarray(obs, np.float32), {}
 
