@@ -13,9 +13,10 @@ vmapped members of it.
 
 from __future__ import annotations
 
-from hyperjax.config import Config
 from hyperjax_experiments.mujoco import EXPERIMENTS as TABLE1
 from hyperjax_experiments.mujoco import TITLES
+
+from hyperjax.config import Config
 
 TASKS = ("cheetah_dir", "walker")
 SIZES = {"standard": ("XS", "S", "M", "L", "XL", "XXL"), "bias": ("XS", "S", "M", "L", "XL")}

@@ -69,3 +69,26 @@ def test_describe_lists_every_field_with_type_default_and_help():
     lr = next(r for r in rows if r["name"] == "lr")
     assert lr["key"] == "ppo.lr" and lr["type"] == "float" and lr["value"] == 3e-4
     assert math.isclose(lr["default"], 1e-3) and "learning rate" in lr["help"]
+
+
+def test_modules_take_only_their_group_so_settings_outside_it_reach_no_module():
+    """The narrow sections hold exactly their group's fields; a change outside a group leaves its section (and
+    so the flax module built from it, a hashable definition) equal, and a change inside it does not."""
+    from hyperjax.agent import Agent
+    from hyperjax.config import EncoderConfig, PolicyConfig
+    from hyperjax.networks.policy import ActorCritic
+
+    for section, group in ((PolicyConfig, "policy"), (EncoderConfig, "encoder")):
+        names = [f.name for f in dataclasses.fields(section)]
+        assert names == [n for n, f in FIELDS.items() if f.metadata["group"] == group]
+        assert all(dataclasses.fields(section)[i].metadata == FIELDS[n].metadata for i, n in enumerate(names))
+    base = Config(architecture="hypernetwork", init="bias", encoder="varibad")
+    outside = base.replace(lr=3e-4, gru_size=64, num_envs=32, eval_every=3)
+    assert ActorCritic(PolicyConfig.of(base), 4, True) == ActorCritic(PolicyConfig.of(outside), 4, True)
+    assert hash(PolicyConfig.of(base)) == hash(PolicyConfig.of(outside))
+    assert EncoderConfig.of(base) != EncoderConfig.of(outside)  # gru_size is the encoder's
+    assert PolicyConfig.of(base) != PolicyConfig.of(base.replace(init="hfi"))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        PolicyConfig.of(base).init = "hfi"
+    agent = Agent(EncoderConfig.of(base), PolicyConfig.of(base), 4, True)
+    assert not hasattr(agent.policy_config, "lr") and not hasattr(agent.encoder_config, "architecture")

@@ -8,7 +8,7 @@ import pytest
 from scipy import stats
 
 from hyperjax import experiments
-from hyperjax.config import apply_overrides
+from hyperjax.config import EncoderConfig, apply_overrides
 from hyperjax.ppo import distributions as dist
 from hyperjax.train import make_train
 
@@ -76,7 +76,7 @@ def test_varibad_state_decoder_trains_on_walker_trials():
     batch = jax.tree.map(lambda x: x[:, 0], vae_state.buffer.trials)  # each env's first (complete) trial
     from hyperjax.encoders.varibad import VAE
 
-    vae = VAE(config, trainer.trial.obs_dim, trainer.trial.action_dim, trainer.trial.discrete)
+    vae = VAE(EncoderConfig.of(config), trainer.trial.obs_dim, trainer.trial.action_dim, trainer.trial.discrete)
     pred = vae.apply(vae_state.params, jnp.zeros((8, 1, config.latent_dim)), batch.obs, batch.action,
                      batch.next_obs, method=VAE.decode)
     assert pred.shape == batch.next_obs.shape  # the state decoder predicts s_{t+1}, (E, L, S)

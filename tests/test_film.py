@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hyperjax.config import Config
+from hyperjax.config import Config, PolicyConfig
 from hyperjax.initialisers.base import TANH_GAIN, normc_init
 from hyperjax.initialisers.hyperinit import film_bias_hyperinit, from_config, is_head
 from hyperjax.networks.base import base_apply, base_shapes
@@ -33,7 +33,7 @@ def inputs(seed, n=B):
 
 def film(init, out_dim=6, hidden=0):
     cfg = Config(architecture="film", init=init, base_size="XS", hyper_hidden=hidden)
-    return FiLMBase.from_config(cfg, WIDTHS, out_dim, HEAD_GAIN)
+    return FiLMBase.from_config(PolicyConfig.of(cfg), WIDTHS, out_dim, HEAD_GAIN)
 
 
 def test_film_bias_hyperinit_scales_one_and_base_weights_a_draw_of_f():

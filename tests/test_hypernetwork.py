@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hyperjax.config import SCHEMES, Config
+from hyperjax.config import SCHEMES, Config, PolicyConfig
 from hyperjax.initialisers.base import as_template, kaiming
 from hyperjax.initialisers.hyperinit import naive
 from hyperjax.networks.base import base_apply, base_shapes
@@ -150,7 +150,7 @@ def test_actor_critic_initialises_and_runs_for_every_architecture_and_scheme():
     key = jax.random.key(6, impl="rbg")
     for i, (arch, init, extra) in enumerate(COMBOS):
         cfg = Config(architecture=arch, init=init, base_size="XS", **extra).validate()
-        model = ActorCritic(cfg, actions, discrete=i % 2 == 0)
+        model = ActorCritic(PolicyConfig.of(cfg), actions, discrete=i % 2 == 0)
         params = jax.jit(model.init)(jax.random.fold_in(key, i), obs, latents[0])
         results = [model.apply(params, obs, lat) for lat in latents]
         for actor_out, value in results:

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from hyperjax.config import Config
+from hyperjax.config import Config, EncoderConfig
 from hyperjax.encoders import varibad
 from hyperjax.encoders.varibad import VAE, TrialRecord
 from hyperjax.ppo.gae import gae
@@ -29,7 +29,8 @@ def state0(trainer):
 
 def vae_of(trainer) -> VAE:
     """The VAE module the trainer's encoder runs (flax modules are definitions: an equal one is the same)."""
-    return VAE(trainer.config, trainer.trial.obs_dim, trainer.trial.action_dim, trainer.trial.discrete)
+    trial = trainer.trial
+    return VAE(EncoderConfig.of(trainer.config), trial.obs_dim, trial.action_dim, trial.discrete)
 
 
 def leaves_equal(a, b) -> bool:
@@ -80,7 +81,7 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample)
     S, A, L, B, D = 3, 2, 5, 3, 2
     cfg = CFG.replace(decoder=decoder, latent_dim=D, vae_subsample_elbos=4 if subsample else 0,
                       vae_subsample_decodes=3 if subsample else 0)
-    vae = VAE(cfg, S, A, discrete)
+    vae = VAE(EncoderConfig.of(cfg), S, A, discrete)
     rng = np.random.default_rng(1)
     lengths = np.array([5, 3, 1])
     action = rng.integers(0, A, (B, L)) if discrete else rng.uniform(-1, 1, (B, L, A))
@@ -143,7 +144,8 @@ def test_unrolled_gru_scan_gives_the_same_posteriors(trainer, state0):
                        reward=jax.random.normal(k[1], seq.reward.shape),
                        next_obs=jax.random.normal(k[2], seq.next_obs.shape))
     trial = trainer.trial
-    vaes = [VAE(CFG.replace(vae_gru_unroll=u), trial.obs_dim, trial.action_dim, trial.discrete) for u in (1, 8)]
+    vaes = [VAE(EncoderConfig.of(CFG.replace(vae_gru_unroll=u)), trial.obs_dim, trial.action_dim, trial.discrete)
+            for u in (1, 8)]
 
     def loss(params, vae):
         mean, logvar = vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors)

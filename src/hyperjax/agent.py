@@ -2,7 +2,7 @@
 
 Every encoder gives the policy a *latent* per step; `act(obs, latent)` is the actor-critic on it.
 
-* RL2 (`config.encoder == "rl2"`): params `{"params": {"encoder": ..., "policy": ...}}`; the latent is
+* RL2 (`encoder_config.encoder == "rl2"`): params `{"params": {"encoder": ..., "policy": ...}}`; the latent is
   the GRU state. `encode` folds one step `(a_{t-1}, r_{t-1}, s_t)` into it (reset at trial starts),
   `__call__` = encode + act, and `encode_sequence` runs the GRU over a whole rollout `(T, B, ...)` for
   RL2's recurrent PPO update: inputs embedded at once, only the GRU cell inside `lax.scan`.
@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 from flax import linen as nn
 
-from hyperjax.config import Config
+from hyperjax.config import EncoderConfig, PolicyConfig
 from hyperjax.encoders.rl2 import TransitionGRU, encode_action, reset_at_trial_start
 from hyperjax.networks.policy import ActorCritic
 
@@ -32,20 +32,21 @@ class StepInput(NamedTuple):
     trial_start: jax.Array  # bool: s_t is the first state of a trial
 
 
-def latent_size(config: Config) -> int:
+def latent_size(config: EncoderConfig) -> int:
     """Width of the latent the policy conditions on: RL2's GRU state, VariBAD's (mean, logvar)."""
     return config.gru_size if config.encoder == "rl2" else 2 * config.latent_dim
 
 
 class Agent(nn.Module):
-    config: Config
+    encoder_config: EncoderConfig
+    policy_config: PolicyConfig
     action_dim: int
     discrete: bool
 
     def setup(self):
-        if self.config.encoder == "rl2":
-            self.encoder = TransitionGRU(self.config.gru_size, self.config.embed_dim)
-        self.policy = ActorCritic(self.config, self.action_dim, self.discrete)
+        if self.encoder_config.encoder == "rl2":
+            self.encoder = TransitionGRU(self.encoder_config.gru_size, self.encoder_config.embed_dim)
+        self.policy = ActorCritic(self.policy_config, self.action_dim, self.discrete)
 
     def _embed(self, x: StepInput) -> jax.Array:
         return self.encoder.embed(encode_action(x.prev_action, self.action_dim, self.discrete), x.prev_reward, x.obs)
@@ -80,9 +81,9 @@ class Agent(nn.Module):
 
 def init_params(agent: Agent, key: jax.Array, obs_dim: int):
     obs = jnp.zeros((1, obs_dim))
-    if agent.config.encoder != "rl2":
-        return agent.init(key, obs, jnp.zeros((1, latent_size(agent.config))), method=Agent.act)
-    h = jnp.zeros((1, agent.config.gru_size))
+    if agent.encoder_config.encoder != "rl2":
+        return agent.init(key, obs, jnp.zeros((1, latent_size(agent.encoder_config))), method=Agent.act)
+    h = jnp.zeros((1, agent.encoder_config.gru_size))
     prev_action = jnp.zeros((1,), jnp.int32) if agent.discrete else jnp.zeros((1, agent.action_dim))
     x = StepInput(obs, prev_action, jnp.zeros((1,)), jnp.ones((1,), bool))
     return agent.init(key, h, x)

@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax.agent import Agent, init_params, latent_size
-from hyperjax.config import SCHEMES, Config, ConfigError
+from hyperjax.config import SCHEMES, Config, ConfigError, EncoderConfig, PolicyConfig
 from hyperjax.networks.base import BASE_SIZES, base_shapes, layer_names
 from hyperjax.networks.film import film_generate
 from hyperjax.networks.hypernetwork import generate
@@ -370,13 +370,13 @@ def init_generated(config: Config, key: jax.Array, n: int = 16, net: str = "acto
     normalisation gives the latent encoder) and the base parameters generated from them, leaves (n, ...)."""
     config = config.validate()
     trial = make_trial(config)
-    agent = Agent(config, trial.action_dim, trial.discrete)
+    agent = Agent(EncoderConfig.of(config), PolicyConfig.of(config), trial.action_dim, trial.discrete)
 
     @jax.jit
     def draw(key):
         k_params, k_latent = jax.random.split(key)
         params = init_params(agent, k_params, trial.obs_dim)
-        latent = jax.random.normal(k_latent, (n, latent_size(config)))
+        latent = jax.random.normal(k_latent, (n, latent_size(agent.encoder_config)))
         _, sown = agent.apply(params, jnp.zeros((n, trial.obs_dim)), latent, method=Agent.act, mutable="intermediates")
         e = sown["intermediates"]["policy"]["embedding"][0]
         return e, _generate(config.architecture, _theta(config, params, net), e)

@@ -6,6 +6,12 @@ rejects NaN, infinities and out-of-range values) and the documentation (`describ
 Keys may be flat (`lr`) or dotted with their group (`ppo.lr`). Defaults are a small Grid-World setting;
 `experiments/` holds the reference's settings per task. Every field is a plain value, so a config
 round-trips through JSON; `from_dict` refuses keys it does not know.
+
+`Config` is the experiment's record (what the CLI, `config.json` and `experiments/` read and write) and the
+trainer, which composes the modules, reads it whole. The modules take only their group, as a narrow frozen
+section: `PolicyConfig.of(config)` for the actor-critic and its initialisers, `EncoderConfig.of(config)` for
+the task encoders (RL2's GRU, VariBAD's VAE). A section has exactly its group's fields, with the same
+declarations, so a module cannot read (or be retraced on) a setting outside its group.
 """
 
 import dataclasses
@@ -190,6 +196,22 @@ class Config:
         if self.frames < self.steps_per_update:
             bad("frames", f"must be at least num_envs * num_steps = {self.steps_per_update}")
         return self
+
+
+def _section(name: str, group: str, doc: str) -> type:
+    """A frozen dataclass of `Config`'s `group` fields (same types, defaults and declarations), with
+    `of(config)`, the section of a `Config`."""
+    group_fields = [(f.name, f.type, field(default=f.default, metadata=f.metadata))
+                    for f in fields(Config) if f.metadata["group"] == group]
+    cls = dataclasses.make_dataclass(name, group_fields, frozen=True)
+    cls.__module__ = __name__
+    cls.of = classmethod(lambda c, config: c(**{n: getattr(config, n) for n, _, _ in group_fields}))
+    cls.__doc__ = doc
+    return cls
+
+
+PolicyConfig = _section("PolicyConfig", "policy", "The actor-critic's settings (the `policy` group of `Config`).")
+EncoderConfig = _section("EncoderConfig", "encoder", "The task encoder's settings (the `encoder` group of `Config`).")
 
 
 def check_field(f: dataclasses.Field, value, bad) -> None:

@@ -286,7 +286,7 @@ def scaling_points(runs: list[Run]) -> dict[str, dict[str, list[tuple[str, int, 
     """{env: {method: [(base size, total policy parameters, mean, s.e.), ...]}} for every (env, method)
     that ran at two or more base sizes, ordered by size."""
     from hyperjax.agent import latent_size
-    from hyperjax.config import BASE_SIZE_NAMES, from_dict
+    from hyperjax.config import BASE_SIZE_NAMES, EncoderConfig, from_dict
     from hyperjax.networks.counts import parameter_counts
     from hyperjax.train import make_trial
 
@@ -303,7 +303,7 @@ def scaling_points(runs: list[Run]) -> dict[str, dict[str, list[tuple[str, int, 
             config = from_dict(r.config)
             trial = make_trial(config)
             total = parameter_counts(config, trial.obs_dim, trial.action_dim, discrete=trial.discrete,
-                                     latent_input_dim=latent_size(config))["total"]
+                                     latent_input_dim=latent_size(EncoderConfig.of(config)))["total"]
             rows.append((size, total, *mean_se(r.per_seed)))
         points.setdefault(env, {})[method] = rows
     return points

@@ -20,7 +20,7 @@ the optimiser is built once, and the rate in `config.lr` is only `init`'s defaul
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from typing import Any, NamedTuple
 
@@ -31,7 +31,7 @@ from hyperjax_envs import Trial, TrialState, make
 from jax.flatten_util import ravel_pytree
 
 from hyperjax.agent import Agent, StepInput, init_params
-from hyperjax.config import SCHEMES, Config, ConfigError
+from hyperjax.config import SCHEMES, Config, ConfigError, EncoderConfig, PolicyConfig
 from hyperjax.encoders import rl2, varibad
 from hyperjax.encoders.base import TaskEncoder
 from hyperjax.ppo import distributions as dist
@@ -137,8 +137,8 @@ class Trainer:
         cfg, trial = self.config, self.trial
         k_params, k_env, key = jax.random.split(key, 3)
         if len(self.inits) > 1:  # the schemes share one parameter layout, so a member picks its draw
-            draws = [partial(init_params, Agent(cfg.replace(init=s), trial.action_dim, trial.discrete), k_params,
-                             trial.obs_dim) for s in self.inits]
+            draws = [partial(init_params, self.agent.clone(policy_config=replace(self.agent.policy_config, init=s)),
+                             k_params, trial.obs_dim) for s in self.inits]
             params = jax.lax.switch(scheme, draws)
         else:
             params = init_params(self.agent, k_params, trial.obs_dim)
@@ -406,7 +406,7 @@ def make_eval_trial(config: Config, trial: Trial) -> Trial | None:
 def make_encoder(config: Config, trial: Trial, agent: Agent) -> TaskEncoder:
     if config.encoder == "rl2":
         return rl2.task_encoder(agent, config.gru_size)
-    return varibad.task_encoder(varibad.VAE(config, trial.obs_dim, trial.action_dim, trial.discrete))
+    return varibad.task_encoder(varibad.VAE(EncoderConfig.of(config), trial.obs_dim, trial.action_dim, trial.discrete))
 
 
 def make_train(config: Config, inits: tuple[str, ...] = ()) -> Trainer:
@@ -417,7 +417,7 @@ def make_train(config: Config, inits: tuple[str, ...] = ()) -> Trainer:
     inits = tuple(inits) or (config.init,)
     check_inits(config, inits)
     trial = make_trial(config)
-    agent = Agent(config, trial.action_dim, trial.discrete)
+    agent = Agent(EncoderConfig.of(config), PolicyConfig.of(config), trial.action_dim, trial.discrete)
     return Trainer(config, trial, agent, make_encoder(config, trial, agent), make_optimizer(config), inits,
                    make_eval_trial(config, trial))
 

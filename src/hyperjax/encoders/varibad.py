@@ -44,7 +44,7 @@ import jax.numpy as jnp
 import optax
 from flax import linen as nn
 
-from hyperjax.config import Config, ConfigError
+from hyperjax.config import ConfigError, EncoderConfig
 from hyperjax.encoders.base import TaskEncoder
 from hyperjax.encoders.rl2 import TransitionGRU, encode_action
 from hyperjax.networks.linear import TorchLinear
@@ -127,7 +127,7 @@ class StateDecoder(nn.Module):
         return _mlp(parts, self.layers, self.obs_dim)
 
 
-def reward_likelihood(config: Config, discrete: bool) -> str:
+def reward_likelihood(config: EncoderConfig, discrete: bool) -> str:
     """The reward decoder's likelihood, bernoulli or gaussian; `config.reward_likelihood="auto"` takes the
     reference's per-env choice (Bernoulli for discrete-action Grid-World, Gaussian for MuJoCo)."""
     name = config.reward_likelihood
@@ -141,7 +141,7 @@ def reward_likelihood(config: Config, discrete: bool) -> str:
 class VAE(nn.Module):
     """The encoder and the decoder; params `{"params": {"encoder": ..., "decoder": ...}}`."""
 
-    config: Config
+    config: EncoderConfig
     obs_dim: int
     action_dim: int
     discrete: bool
@@ -207,7 +207,7 @@ def kl_terms(mean, logvar) -> jax.Array:
     return gaussian_kl(mean, logvar, prev_mean, prev_logvar)
 
 
-def nll(config: Config, discrete: bool, prediction, reward, next_obs) -> jax.Array:
+def nll(config: EncoderConfig, discrete: bool, prediction, reward, next_obs) -> jax.Array:
     """Negative log-likelihood (up to constants) of each decoded transition, `(...)`."""
     if config.decoder == "state":
         return jnp.mean((prediction - next_obs) ** 2, axis=-1)
@@ -227,7 +227,7 @@ class TrialRecord(NamedTuple):
     valid: jax.Array  # (..., L) bool: t < trial length
 
 
-def subsample_indices(config: Config, key: jax.Array, length: jax.Array):
+def subsample_indices(config: EncoderConfig, key: jax.Array, length: jax.Array):
     """The ELBO terms t (0..length) and decoded transitions j (0..length - 1) that `elbo_terms` sums, each
     `(n, B)` drawn per trial uniformly with replacement; None where the config uses all of them."""
     k_elbo, k_decode = jax.random.split(key)
@@ -349,7 +349,7 @@ def sample_trials(buffer: TrialBuffer, key: jax.Array, n: int) -> TrialRecord:
 # --- training --------------------------------------------------------------------------------
 
 
-def make_optimizer(config: Config) -> optax.GradientTransformation:
+def make_optimizer(config: EncoderConfig) -> optax.GradientTransformation:
     return optax.adam(config.vae_lr)
 
 

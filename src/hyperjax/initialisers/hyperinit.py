@@ -36,6 +36,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
+from hyperjax.config import PolicyConfig
 from hyperjax.initialisers.base import BASE_INITIALISERS, as_template, normc_init
 
 Template = Any  # pytree of jax.ShapeDtypeStruct, mirroring the base parameters
@@ -202,13 +203,13 @@ def film_bias_hyperinit() -> Callable:
 # --- the paper's choices --------------------------------------------------------------------
 
 
-def hidden_init(config) -> Callable:
+def hidden_init(config: PolicyConfig) -> Callable:
     """Non-head hypernetwork layers (the optional hidden layer): normc(hidden_gain), as the reference's
     `init_` on its `hyper_layers` (tanh follows)."""
     return BASE_INITIALISERS["normc"](config.hidden_gain)
 
 
-def from_config(config, head_gain: float) -> tuple[Callable, BaseInit]:
+def from_config(config: PolicyConfig, head_gain: float) -> tuple[Callable, BaseInit]:
     """(scheme, f) for `config.architecture` / `config.init`; `head_gain` is this head's VariBAD gain.
 
     f = normc, `hidden_gain` on hidden kernels, biases 0. Its output-layer gain:

@@ -22,14 +22,15 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from hyperjax.config import Config
+from hyperjax.config import Config, PolicyConfig
 from hyperjax.initialisers.base import as_template
 from hyperjax.networks.base import BASE_SIZES, base_shapes, count_params
 
 
 def parameter_counts(config: Config, obs_dim: int, action_dim: int, *, discrete: bool = False,
                      latent_input_dim: int | None = None) -> dict[str, int]:
-    """Counts for `ActorCritic(config, action_dim, discrete)` on `obs (B, obs_dim)`.
+    """Counts for the actor-critic of `config` (`ActorCritic(PolicyConfig.of(config), action_dim, discrete)`)
+    on `obs (B, obs_dim)`.
 
     `latent_input_dim`: width of the latent the policy receives (default: VariBAD's (mean, logvar),
     2 * config.latent_dim); it only changes `encoders` and `total`.
@@ -37,7 +38,7 @@ def parameter_counts(config: Config, obs_dim: int, action_dim: int, *, discrete:
     from hyperjax.networks.policy import ActorCritic
 
     latent_input_dim = latent_input_dim or 2 * config.latent_dim
-    model = ActorCritic(config, action_dim, discrete)
+    model = ActorCritic(PolicyConfig.of(config), action_dim, discrete)
     params = jax.eval_shape(model.init, jax.random.key(0), jnp.zeros((1, obs_dim)),
                             jnp.zeros((1, latent_input_dim)))["params"]
     widths = BASE_SIZES[config.base_size]

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 from flax import linen as nn
 
+from hyperjax.config import PolicyConfig
 from hyperjax.initialisers import hyperinit
 from hyperjax.initialisers.base import as_template
 from hyperjax.networks.base import base_shapes, layer_names
@@ -64,7 +65,7 @@ class FiLMBase(nn.Module):
     hidden_kernel_init: Callable = nn.initializers.lecun_normal()
 
     @classmethod
-    def from_config(cls, config, widths, out_dim: int, head_gain: float, name: str | None = None):
+    def from_config(cls, config: PolicyConfig, widths, out_dim: int, head_gain: float, name: str | None = None):
         scheme, f = hyperinit.from_config(config, head_gain)
         return cls(tuple(widths), out_dim, config.latent_embedding_dim, scheme, f, hidden=config.hyper_hidden,
                    hidden_kernel_init=hyperinit.hidden_init(config), name=name)

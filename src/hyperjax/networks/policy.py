@@ -21,20 +21,20 @@ import jax
 import jax.numpy as jnp
 from flax import linen as nn
 
-from hyperjax.config import Config
+from hyperjax.config import PolicyConfig
 from hyperjax.initialisers.base import BASE_INITIALISERS, kaiming
 from hyperjax.networks.base import BASE_SIZES, BaseMLP
 from hyperjax.networks.linear import TorchLinear
 
 
-def actor_head_gain(config: Config, discrete: bool) -> float:
+def actor_head_gain(config: PolicyConfig, discrete: bool) -> float:
     if config.actor_head_gain > 0:
         return config.actor_head_gain
     return 0.01 if discrete else 1.0
 
 
 class ActorCritic(nn.Module):
-    config: Config
+    config: PolicyConfig
     action_dim: int
     discrete: bool
 
