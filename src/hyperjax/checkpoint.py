@@ -68,10 +68,13 @@ def file_digests(folder: Path) -> dict[str, list]:
 
 
 class Checkpointer:
-    """Synchronous, verified saves every few chunks, keeping the last `keep`; `restore` into a like-shaped state."""
+    """Synchronous, verified saves every few chunks, keeping the last `keep`; `restore` into a like-shaped state.
+    With several processes every one saves its shards; only the one with `manifest` (process 0) writes the
+    checksums, once orbax has committed the step."""
 
-    def __init__(self, directory: Path, keep: int = 3):
+    def __init__(self, directory: Path, keep: int = 3, manifest: bool = True):
         self.directory = Path(directory).absolute()
+        self.manifest = manifest
         self.manager = ocp.CheckpointManager(
             self.directory, item_handlers=ocp.StandardCheckpointHandler(),
             options=ocp.CheckpointManagerOptions(max_to_keep=keep, create=True, enable_async_checkpointing=False))
@@ -81,6 +84,8 @@ class Checkpointer:
         try:
             self.manager.save(step, args=ocp.args.StandardSave(state))
             self.manager.wait_until_finished()
+            if not self.manifest:
+                return
             folder = self.step_folder(step)
             tmp = folder / (MANIFEST + ".tmp")
             tmp.write_text(json.dumps(file_digests(folder)))

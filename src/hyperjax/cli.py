@@ -99,7 +99,16 @@ def build_parser() -> argparse.ArgumentParser:
                      help="also log to Weights & Biases project PROJECT (the wandb extra; WANDB_MODE=offline logs "
                           "locally)")
     run.add_argument("--devices", type=_positive_int(4096), default=None,
-                     help="local devices to spread members or envs over (default: all)")
+                     help="devices to spread members or envs over (default: all; with several processes, all "
+                          "processes' devices)")
+    many = run.add_argument_group("several processes (README: Several machines; SLURM and Open MPI jobs are "
+                                  "detected without these)")
+    many.add_argument("--coordinator", default=None, metavar="HOST:PORT",
+                      help="process 0's address, where every process of the run joins")
+    many.add_argument("--num-processes", type=_positive_int(65536), default=None, metavar="N")
+    many.add_argument("--process-id", type=int, default=None, metavar="I", help="this process, 0..N-1")
+    many.add_argument("--join-timeout", type=_positive_int(86400), default=300, metavar="SECONDS",
+                      help="how long the processes wait for each other to join (default 300)")
     conf = sub.add_parser("config", help="every config field of an experiment: key, type, value, help")
     conf.add_argument("experiment")
     ev = sub.add_parser("eval", help="evaluate a trained run's members on fresh tasks (writes RUN/eval.json)")
@@ -158,8 +167,9 @@ def _report(args) -> int:
 
 
 def _train(args, config) -> int:
+    from hyperjax import distributed
     from hyperjax.config import ConfigError
-    from hyperjax.runner import RunError, RunInterrupted, TrainingFailed, run
+    from hyperjax.runner import PeerLost, RunError, RunInterrupted, TrainingFailed, run
 
     out = args.out or Path("runs") / args.experiment
     try:
@@ -173,8 +183,13 @@ def _train(args, config) -> int:
     except RunInterrupted as e:
         print(f"hyperjax: {e}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except PeerLost as e:
+        print(f"hyperjax: {e}", file=sys.stderr)
+        distributed.exit_now(distributed.EXIT_LOST)
     except OSError as e:
         return _error(f"{out}: {e.strerror or e}")
+    if not distributed.is_writer():  # process 0 reports the run
+        return EXIT_OK
     lr_note = f" (best lr {summary['best_lr']:g})" if len(summary["lrs"]) > 1 else ""
     if "per_init" in summary:
         result = "return " + ", ".join(f"{init} {c['return_mean']:.2f} ± {c['return_se']:.2f}"
@@ -294,9 +309,32 @@ def _cpu_hint(args, config) -> None:
               f"{args.experiment} --frames {8 * config.steps_per_update}", file=sys.stderr)
 
 
+def _distributed(args, argv: list[str] | None) -> int | None:
+    """For a run over several processes: supervise this process's training as a child (the exit code), or,
+    as that child, join the others and go on (None); None for a single-process run."""
+    import os
+    import tempfile
+
+    from hyperjax import distributed
+
+    try:
+        cluster = distributed.cluster(args.coordinator, args.num_processes, args.process_id)
+    except distributed.DistributedError as e:
+        return _error(e)
+    if cluster is None:
+        return None
+    if os.environ.get(distributed.CHILD_ENV) != "1":
+        name = f"hyperjax_{os.getpid()}_process{cluster.process_id if cluster.process_id is not None else 'x'}.log"
+        argv = sys.argv[1:] if argv is None else argv
+        return distributed.supervise(argv, cluster, os.path.join(tempfile.gettempdir(), name), args.join_timeout)
+    distributed.join(cluster, args.join_timeout)
+    return None
+
+
 def main(argv: list[str] | None = None) -> int:
     """The `hyperjax` command. Exit codes: 0 finished; 2 bad input or refused (nothing touched); 3 training
-    failed (every member diverged); 130 interrupted by SIGINT or SIGTERM (stderr names the resume command)."""
+    failed (every member diverged); 4 a peer process of a run over several processes was lost; 130 interrupted
+    by SIGINT or SIGTERM (stderr names the resume command)."""
     args = build_parser().parse_args(argv)
     from hyperjax import experiments
     from hyperjax.config import ConfigError
@@ -312,6 +350,9 @@ def main(argv: list[str] | None = None) -> int:
             return commands[args.command](args)
         except SystemExit as e:
             return int(e.code)
+    code = _distributed(args, argv)
+    if code is not None:
+        return code
     try:
         config = _run_config(args)
     except ConfigError as e:

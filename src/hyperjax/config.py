@@ -29,7 +29,7 @@ SCHEMES = {
 }
 BASE_SIZE_NAMES = ("XS", "S", "M", "L", "XL", "XXL")
 GROUPS = ("env", "run", "eval", "encoder", "policy", "ppo")
-RUN_DIR_KEYS = ("experiment", "seeds", "lrs", "inits")  # what a run's config.json holds besides the fields
+RUN_DIR_KEYS = ("experiment", "seeds", "lrs", "inits", "processes")  # what a run's config.json holds besides the fields
 
 
 class ConfigError(ValueError):

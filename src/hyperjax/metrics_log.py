@@ -65,11 +65,12 @@ class MetricsLog:
     (`eval_return_*`) follow the training return's columns, and with `success` too the fraction of evaluation
     episodes solved (`eval_success_*`). `frames (C,)` and `series[name] (C, members)` for each of `returns`,
     `eval_returns`, `eval_success` hold every logged row, kept and new. TensorBoard events of chunks >=
-    `keep_chunks` are purged (tensorboard's purge_step)."""
+    `keep_chunks` are purged (tensorboard's purge_step). With `writes=False` (the processes other than 0 of a run
+    over several processes) the rows are kept in memory only."""
 
     def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
                  groups: dict[str, slice | list[int]] | None = None, frames_per_chunk: int = 1,
-                 evaluation: bool = False, success: bool = False, wandb=None):
+                 evaluation: bool = False, success: bool = False, wandb=None, writes: bool = True):
         self.groups = groups or {}
         self.labels = labels
         self.evaluation = evaluation
@@ -88,12 +89,15 @@ class MetricsLog:
         self.frames = [int(r["frames"]) for r in rows]
         self.series = {name: [[float(r.get(f"{p}_{x}", "nan")) for x in labels] for r in rows]
                        for name, p in self.prefixes.items()}
+        self._file = self._csv = self._tb = None
+        self._wandb = wandb  # a wandb Run, or None
+        if not writes:
+            return
         self._file = open(path, "w", newline="")
         self._csv = csv.writer(self._file)
         self._csv.writerow(self.columns)
         self._csv.writerows([r.get(c, "nan") for c in self.columns] for r in rows)
         self._file.flush()
-        self._tb = None
         try:
             from tensorboardX import SummaryWriter
 
@@ -101,7 +105,6 @@ class MetricsLog:
             self._tb = SummaryWriter(str(Path(out) / "tensorboard"), **purge)
         except ImportError:  # optional: the CSV is the record
             pass
-        self._wandb = wandb  # a wandb Run, or None
 
     def aggregates(self, metrics: dict) -> dict[str, float]:
         """{column: value} of every metric column for one chunk's per-member `metrics`."""
@@ -128,9 +131,10 @@ class MetricsLog:
             means[name] = mean
             cells += [f"{mean:.6g}", f"{se:.6g}", *(f"{x:.6g}" for x in r)]
         values = self.aggregates(metrics)
-        self._csv.writerow([chunk, frames, *cells, *(f"{values[c]:.6g}" for c in self.metric_columns),
-                            f"{sps:.1f}", f"{train_seconds:.3f}"])
-        self._file.flush()
+        if self._csv is not None:
+            self._csv.writerow([chunk, frames, *cells, *(f"{values[c]:.6g}" for c in self.metric_columns),
+                                f"{sps:.1f}", f"{train_seconds:.3f}"])
+            self._file.flush()
         self.frames.append(int(frames))
         for name, _, r in series:
             self.series[name].append([float(x) for x in r])
@@ -152,7 +156,8 @@ class MetricsLog:
         return means["eval_return" if self.evaluation else "return"]
 
     def close(self):
-        self._file.close()
+        if self._file is not None:
+            self._file.close()
         if self._tb is not None:
             self._tb.close()
         if self._wandb is not None:

@@ -12,7 +12,8 @@ are those of one device up to the order of float reductions.
   per-env parts of the state (`TrainState.env`, the VAE's per-env trial slots) are sharded,
   parameters, optimiser and normaliser states are replicated.
 
-Multi-host runs call `jax.distributed.initialize()` first; `jax.devices()` then spans hosts.
+A run over several processes joins them first (distributed.py); `jax.devices()` then lists every process's
+devices, the mesh spans them all, and the same code runs in every process.
 """
 
 from __future__ import annotations
@@ -60,6 +61,18 @@ def state_shardings(state, devices: list, members: int, num_envs: int):
 
 def replicated(devices: list) -> NamedSharding:
     return NamedSharding(Mesh(np.asarray(devices), (AXIS,)), P())
+
+
+def sharded_init(trainer, devices: list, members: int):
+    """The vmapped `trainer.init`, compiled to produce its state laid out on `devices` (`state_shardings`): with
+    several processes each computes only its own shards."""
+    init = jax.vmap(trainer.init)
+
+    def placed(*args):
+        shardings = state_shardings(jax.eval_shape(init, *args), devices, members, trainer.config.num_envs)
+        return jax.jit(init, out_shardings=shardings)(*args)
+
+    return placed
 
 
 def sharded_chunk(trainer, state, devices: list, members: int):

@@ -124,9 +124,9 @@ def read_config(out: Path) -> dict:
     return saved
 
 
-def write_config(out: Path, experiment: str, members: Members, config) -> None:
+def write_config(out: Path, experiment: str, members: Members, config, processes: int = 1) -> None:
     write_json(Path(out) / CONFIG, {"experiment": experiment, "seeds": members.seeds, "lrs": list(members.lrs),
-                                    "inits": list(members.inits), **config.to_dict()})
+                                    "inits": list(members.inits), "processes": processes, **config.to_dict()})
 
 
 def read_diverged(out: Path, before_chunk: int) -> dict[str, int]:
@@ -331,6 +331,7 @@ class RunDir:
     experiment: str
     config: object  # hyperjax.config.Config
     members: Members
+    processes: int = 1  # the processes that trained it (distributed.py); a resume needs as many
     notes: list[str] = field(default_factory=list, compare=False)  # fallbacks taken by `intact_step`
 
     @property
@@ -372,11 +373,14 @@ class RunDir:
                           + (f"; {len(damaged) - 1} older one(s) damaged too" if len(damaged) > 1 else ""))
 
     def template(self):
-        """The state's shapes (ShapeDtypeStructs), as `trainer.init` makes them for these members."""
+        """The state's shapes (ShapeDtypeStructs), as `trainer.init` makes them for these members, on this
+        process's first device (whatever devices and processes trained it)."""
         from hyperjax.train import make_train
 
         trainer = make_train(self.config, self.members.inits)
-        return jax.eval_shape(jax.vmap(trainer.init), *self.members.keys_and_lrs(self.config.seed))
+        shapes = jax.eval_shape(jax.vmap(trainer.init), *self.members.keys_and_lrs(self.config.seed))
+        one = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+        return jax.tree.map(lambda s: jax.ShapeDtypeStruct(s.shape, s.dtype, sharding=one), shapes)
 
     def restore(self, like=None, step: int | None = None):
         """(state shaped like `like` (default: `template()`), its chunk) from the newest intact checkpoint
@@ -421,7 +425,8 @@ def load(out: Path, experiment: str | None = None) -> RunDir:
         config = from_dict(saved).validate()
         members = Members(int(saved["seeds"]), tuple(float(x) for x in saved["lrs"]),
                           tuple(str(x) for x in saved.get("inits") or ()))
+        processes = int(saved.get("processes", 1))
     except (ConfigError, KeyError, TypeError, ValueError) as e:
         raise RunDirError(f"{out / CONFIG} is not a run config this hyperjax can use: "
                           f"{' '.join(str(e).split())[:120]}") from None
-    return RunDir(out, str(saved.get("experiment", "?")), config, members)
+    return RunDir(out, str(saved.get("experiment", "?")), config, members, processes)

@@ -14,6 +14,7 @@ run stops with `TrainingFailed`, keeping the last good checkpoint.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import signal
@@ -29,7 +30,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from hyperjax import __version__, rundir
+from hyperjax import __version__, distributed, rundir
 from hyperjax.config import Config
 from hyperjax.metrics_log import curve_points, mean_se
 from hyperjax.rundir import Members, RunDirError, read_config, read_metrics  # noqa: F401  (analysis.py imports them from here)
@@ -45,6 +46,10 @@ class TrainingFailed(RunError):
 
 class RunInterrupted(RuntimeError):
     """SIGINT or SIGTERM: the chunk in flight finished and was checkpointed."""
+
+
+class PeerLost(RuntimeError):
+    """A run over several processes lost one (distributed.py); the last checkpoint is intact. One line."""
 
 
 def code_version() -> dict:
@@ -261,6 +266,10 @@ class ProgressBar:
         self.bar.close()
 
 
+def _silent(message: str) -> None:
+    """The `log_fn` of the processes other than 0 of a run over several processes: process 0 speaks for all."""
+
+
 def note(message: str) -> None:
     """The default `log_fn`: one line on stderr, above a progress bar if there is one."""
     from tqdm import tqdm
@@ -360,10 +369,12 @@ class _Start:
 
 
 def _starting_state(out: Path, experiment: str, trainer, members: Members, rd, overwrite: bool,
-                    log_fn: Callable[[str], None]) -> _Start:
+                    log_fn: Callable[[str], None], devices: list) -> _Start:
     """Check the directory (fresh start) or find and verify its checkpoint and logs (resume), then build or
-    restore the state: reads only."""
-    init = jax.jit(jax.vmap(trainer.init))
+    restore the state, laid out on `devices` (parallel.py): reads only."""
+    from hyperjax import parallel
+
+    init = parallel.sharded_init(trainer, devices, members.size)
     if rd is None:
         replaces = rundir.check_fresh(out, experiment, overwrite)
         return _Start(init(*members.keys_and_lrs(trainer.config.seed)), 0, [], replaces)
@@ -394,9 +405,9 @@ class _Loop:
     signals: StopSignals
     progress_fn: Callable[[Progress], None]
     log_fn: Callable[[str], None]
+    finite_fn: Callable  # state -> per member, are all parameters finite (replicated on every process)
     train_seconds: float = 0.0
     host_seconds: float = 0.0  # logging + checkpointing between chunks
-    finite_fn: Callable = field(default=jax.jit(lambda s: _all_finite(s.params)))
 
     def close(self) -> None:
         self.log.close()
@@ -425,31 +436,42 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
     from hyperjax.checkpoint import Checkpointer
     from hyperjax.metrics_log import MetricsLog
 
-    if start.replaces:
-        loop["log_fn"](f"moved the previous run in {out} to {rundir.archive(out)}")
-    if start.damaged:
-        loop["log_fn"](f"moved damaged checkpoint(s) {', '.join(map(str, start.damaged))} to "
-                       f"{rundir.set_aside(out, start.damaged)}")
-    if not start.chunk:
-        rundir.write_config(out, experiment, members, config)
+    writer = distributed.is_writer()
+    if writer:
+        _first_writes(out, experiment, config, members, start, loop["log_fn"])
     diverged = rundir.read_diverged(out, before_chunk=start.chunk)
-    if (out / rundir.DIVERGED).exists():  # a resume drops what the chunks it replays will record again
-        rundir.write_diverged(out, diverged)
     log = MetricsLog(out, members.labels, keep_chunks=start.chunk, groups=members.lr_groups(),
                      frames_per_chunk=config.chunk_updates * config.steps_per_update,
-                     evaluation=bool(config.eval_every), success=success,
-                     wandb=_wandb_run(out, experiment, config, members, wandb) if wandb else None)
-    return _Loop(out, experiment, config, members, chunk=start.chunk, ckpt=Checkpointer(out / rundir.CHECKPOINTS),
+                     evaluation=bool(config.eval_every), success=success, writes=writer,
+                     wandb=_wandb_run(out, experiment, config, members, wandb) if wandb and writer else None)
+    return _Loop(out, experiment, config, members, chunk=start.chunk,
+                 ckpt=Checkpointer(out / rundir.CHECKPOINTS, manifest=writer),
                  log=log, tracker=DivergenceTracker(members.labels, diverged),
                  policy=SavePolicy(config.checkpoint_every, config.checkpoint_min_seconds, time.perf_counter()),
                  train_seconds=log.last_train_seconds, **loop)
+
+
+def _first_writes(out: Path, experiment: str, config: Config, members: Members, start: _Start,
+                  log_fn: Callable[[str], None]) -> None:
+    """Archive what the run replaces, set damaged checkpoints aside, write config.json (with the process count),
+    truncate diverged.json to the starting chunk."""
+    if start.replaces:
+        log_fn(f"moved the previous run in {out} to {rundir.archive(out)}")
+    if start.damaged:
+        log_fn(f"moved damaged checkpoint(s) {', '.join(map(str, start.damaged))} to "
+               f"{rundir.set_aside(out, start.damaged)}")
+    if not start.chunk:
+        rundir.write_config(out, experiment, members, config, processes=distributed.process_count())
+    if (out / rundir.DIVERGED).exists():  # a resume drops what the chunks it replays will record again
+        rundir.write_diverged(out, rundir.read_diverged(out, before_chunk=start.chunk))
 
 
 def _record_divergence(lp: _Loop, new: list[str]) -> str | None:
     """Name and record members that went non-finite in this chunk; the stop message if none is left."""
     if not new:
         return None
-    rundir.write_diverged(lp.out, lp.tracker.diverged)
+    if distributed.is_writer():
+        rundir.write_diverged(lp.out, lp.tracker.diverged)
     if not lp.tracker.all_diverged:  # the others go on: vmapped members never mix
         lp.log_fn(f"{', '.join(new)} diverged in chunk {lp.chunk} (non-finite loss or parameters): NaN returns "
                   f"from here on; the other members go on")
@@ -468,8 +490,9 @@ def _run_chunks(lp: _Loop) -> str | None:
     frames_per_chunk = config.chunk_updates * config.steps_per_update
     while lp.chunk < config.num_chunks:
         t = time.perf_counter()
-        lp.state, metrics = lp.chunk_fn(lp.state, lp.chunk)
-        metrics, params_finite = jax.device_get((metrics, lp.finite_fn(lp.state)))
+        with _peers_watched(lp.chunk):
+            lp.state, metrics = lp.chunk_fn(lp.state, lp.chunk)
+            metrics, params_finite = jax.device_get((metrics, lp.finite_fn(lp.state)))
         dt = time.perf_counter() - t
         lp.train_seconds += dt
         t_host = time.perf_counter()
@@ -485,20 +508,44 @@ def _run_chunks(lp: _Loop) -> str | None:
         lp.progress_fn(Progress(lp.chunk, config.num_chunks, frames, config.total_frames, mean, sps, tuple(new)))
         if stopped:
             return stopped
-        if lp.policy.due(lp.chunk, config.num_chunks, t_host, lp.signals.requested is not None):
-            lp.ckpt.save(lp.chunk, lp.state)
-            lp.policy.saved(time.perf_counter())
+        requested = lp.signals.requested is not None
+        with _peers_watched(lp.chunk):  # every process saves and stops together
+            save, stop = distributed.agree(requested, lp.policy.due(lp.chunk, config.num_chunks, t_host, True),
+                                           lp.policy.due(lp.chunk, config.num_chunks, t_host, False))
+            if save:
+                lp.ckpt.save(lp.chunk, lp.state)
+                lp.policy.saved(time.perf_counter())
         lp.host_seconds += time.perf_counter() - t_host
-        if lp.signals.requested and lp.chunk < config.num_chunks:
-            raise RunInterrupted(f"{lp.signals.requested}: stopped after chunk {lp.chunk} of {config.num_chunks}; "
+        if stop and lp.chunk < config.num_chunks:
+            why = lp.signals.requested or "stop requested by another process of the run"
+            raise RunInterrupted(f"{why}: stopped after chunk {lp.chunk} of {config.num_chunks}; "
                                  f"checkpoint saved; continue with: hyperjax run {lp.experiment} --out {lp.out} "
                                  f"--resume")
     return None
 
 
+class _peers_watched:
+    """Around a step in which every process takes part: in a run over several processes, an error that a lost
+    peer caused becomes PeerLost, naming it; any other error passes."""
+
+    def __init__(self, chunk: int):
+        self.chunk = chunk
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, error, tb) -> bool:
+        if error is None or not isinstance(error, Exception) or distributed.process_count() == 1:
+            return False
+        gone = distributed.missing(self.chunk)
+        if gone == []:  # every process is there: not a lost peer
+            return False
+        raise PeerLost(f"{distributed.lost_message(self.chunk, error, gone)}; the last checkpoint is intact") from None
+
+
 def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, devices: int) -> dict:
-    """Write summary.json (with `stopped`: why training ended early) and curve.png from what the loop logged;
-    returns the summary."""
+    """Write summary.json (with `stopped`: why training ended early) and curve.png from what the loop logged
+    (process 0 of a run over several processes); returns the summary."""
     frames, returns = np.asarray(lp.log.frames), np.asarray(lp.log.returns, dtype=float)
     series = {name: np.asarray(values, dtype=float) for name, values in lp.log.series.items()}
     evals = series.get("eval_returns")
@@ -507,8 +554,10 @@ def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, device
                            series.get("eval_success")),
                **timings, "host_seconds": lp.host_seconds, "checkpoints_saved": lp.policy.saves,
                "resumed_from_chunk": start.chunk or None, "jax_version": jax.__version__,
-               "device": device_name(), "devices": devices, "cpu_count": os.cpu_count(),
-               **({"stopped": stopped} if stopped else {})}
+               "device": device_name(), "devices": devices, "processes": distributed.process_count(),
+               "cpu_count": os.cpu_count(), **({"stopped": stopped} if stopped else {})}
+    if not distributed.is_writer():
+        return summary
     rundir.write_json(lp.out / rundir.SUMMARY, summary)
     if summary["metric"].startswith("mean return of the evaluation"):
         plot_curve(lp.out, lp.experiment, frames, evals, lp.members, ylabel="evaluation trial return")
@@ -533,6 +582,9 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     out, wall_start, code = Path(out), time.perf_counter(), code_version()
     device_list = parallel.pick_devices(devices)
     rd = rundir.load(out, experiment) if resume else None
+    if rd and rd.processes != distributed.process_count():
+        raise RunError(f"{out} was trained by {rd.processes} process(es); resume it with {rd.processes}, not "
+                       f"{distributed.process_count()}")
     config = rd.config if rd else config
     members = rd.members if rd else Members(seeds, tuple(float(x) for x in (lrs or [config.lr])),
                                             tuple(inits or ()))
@@ -541,20 +593,23 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     except ValueError as e:  # ConfigError included: a setting the trainer cannot build
         raise RunError(" ".join(str(e).split())) from None
     check_budget(trainer, members, device_list)
-    with StopSignals() as signals, rundir.Lock(out):
+    writer = distributed.is_writer()
+    with StopSignals() as signals, rundir.Lock(out) if writer else contextlib.nullcontext():
         try:
-            start = _starting_state(out, experiment, trainer, members, rd, overwrite, log_fn)
+            start = _starting_state(out, experiment, trainer, members, rd, overwrite, log_fn, device_list)
             t0 = time.perf_counter()
             state, chunk_fn = parallel.sharded_chunk(trainer, start.state, device_list, members.size)
             compile_seconds = time.perf_counter() - t0
+            distributed.barrier("started")  # every process has read the directory before process 0 writes
         except KeyboardInterrupt:
             raise RunInterrupted(f"interrupted before training started; {out} is as it was") from None
         signals.armed = True  # from here a signal stops after the first chunk: never half an archive
         bar = ProgressBar(experiment, config.total_frames, start.chunk * config.chunk_updates
-                          * config.steps_per_update, enabled=progress) if progress_fn is None else None
+                          * config.steps_per_update, enabled=progress and writer) if progress_fn is None else None
         success = hasattr((trainer.eval_trial or trainer.trial).env, "success")
         lp = _open(out, experiment, config, members, start, success, wandb, state=state, chunk_fn=chunk_fn,
-                   signals=signals, progress_fn=progress_fn or bar, log_fn=log_fn)
+                   signals=signals, progress_fn=progress_fn or bar, log_fn=log_fn if writer else _silent,
+                   finite_fn=jax.jit(lambda s: _all_finite(s.params), out_shardings=parallel.replicated(device_list)))
         try:
             stopped = _run_chunks(lp)
         except KeyboardInterrupt:
