@@ -73,13 +73,14 @@ def test_the_cluster_comes_from_the_arguments_or_a_slurm_or_open_mpi_job():
 
 
 def test_two_processes_train_the_parameters_of_two_devices_and_of_one_with_process_0_the_only_writer(tmp_path):
-    """2 processes x 1 device, 1 process x 2 devices, 1 device: the same members at the same batch and seed."""
+    """2 processes x 1 device, 1 process x 2 devices, 1 device: the same member at the same batch and seed. One
+    member: its envs are split over the processes, so its gradients and statistics reduce across them."""
     runs = {name: tmp_path / name for name in ("two_processes", "two_devices", "one_device")}
-    frames = ["--frames", str(4 * 4 * 8 * 60)]
+    frames = ["--frames", str(4 * 4 * 8 * 60), "--seeds", "1"]
     procs = _processes([*RUN, *frames, "--out", str(runs["two_processes"])])
     results = _finish(procs)
     assert [code for code, _, _ in results] == [0, 0], results
-    assert "over 2 seed(s)" in results[0][1] and "grid_rl2: return" not in results[1][1]  # process 0 reports
+    assert "over 1 seed(s)" in results[0][1] and "grid_rl2: return" not in results[1][1]  # process 0 reports
     for name, devices in (("two_devices", 2), ("one_device", 1)):
         p = _hyperjax([*RUN, *frames, "--out", str(runs[name])], devices=devices)
         assert p.wait(timeout=240) == 0, p.communicate()[1]
