@@ -566,25 +566,31 @@ def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, device
     return summary
 
 
+def _resumable(out: Path, experiment: str):
+    """The run in `out` to resume; RunError where it cannot be, e.g. on another number of processes."""
+    rd = rundir.load(out, experiment)
+    if rd.processes != distributed.process_count():
+        raise RunError(f"{out} was trained by {rd.processes} process(es); resume it with {rd.processes}, not "
+                       f"{distributed.process_count()}")
+    return rd
+
+
 def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[float] | None = None,
         resume: bool = False, overwrite: bool = False, progress: bool = True, devices: int | None = None,
         progress_fn: Callable[[Progress], None] | None = None, log_fn: Callable[[str], None] = note,
         inits: list[str] | None = None, wandb: str | None = None) -> dict:
     """Train `seeds` seeds (x `lrs`, x initialisation schemes `inits`) of `config`, vmapped, into the run
-    directory `out`, on the first `devices` local devices (None: all; see parallel.py). `resume`: continue the
-    run in `out` with its saved config. `overwrite`: replace the run in `out`, moving it to a sibling first
-    (rundir.archive). Everything is checked and compiled before anything is written; `progress_fn` is called
-    after each chunk (default: a progress bar, if `progress`), `log_fn` with one-line notes. Raises RunError
-    (nothing written if before training), TrainingFailed (every member diverged, summary written),
-    RunInterrupted (stopped, checkpoint saved)."""
+    directory `out`, on the first `devices` devices (None: all, of every process; parallel.py, distributed.py).
+    `resume`: continue the run in `out` with its saved config. `overwrite`: replace the run in `out`, moving it
+    to a sibling first (rundir.archive). Everything is checked and compiled before anything is written;
+    `progress_fn` is called after each chunk (default: a progress bar, if `progress`), `log_fn` with one-line
+    notes. Raises RunError (nothing written if before training), TrainingFailed (every member diverged, summary
+    written), RunInterrupted (stopped, checkpoint saved), PeerLost (several processes, one lost)."""
     from hyperjax import parallel
 
     out, wall_start, code = Path(out), time.perf_counter(), code_version()
     device_list = parallel.pick_devices(devices)
-    rd = rundir.load(out, experiment) if resume else None
-    if rd and rd.processes != distributed.process_count():
-        raise RunError(f"{out} was trained by {rd.processes} process(es); resume it with {rd.processes}, not "
-                       f"{distributed.process_count()}")
+    rd = _resumable(out, experiment) if resume else None
     config = rd.config if rd else config
     members = rd.members if rd else Members(seeds, tuple(float(x) for x in (lrs or [config.lr])),
                                             tuple(inits or ()))
