@@ -16,6 +16,7 @@ valid names for an unknown one).
 
 from __future__ import annotations
 
+import functools
 import importlib
 import importlib.metadata
 from collections.abc import Callable
@@ -107,3 +108,5 @@ register("ant_dir", _lazy("hyperjax_envs.mujoco.ant_dir", "AntDir"))
 register("humanoid_dir", _lazy("hyperjax_envs.mujoco.humanoid_dir", "HumanoidDir"))
 # Meta-World ML1 Pick-Place on MJX (envs/metaworld/; the scene needs the `metaworld` extra)
 register("ml1_pick_place", _lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace"))
+register("ml1_pick_place_v2", functools.partial(_lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace"),
+                                                reward_version="v2"))  # Meta-World v2's reward

@@ -194,3 +194,51 @@ def test_jax_scripted_policy_equals_metaworlds():
     ours = np.asarray(jax.vmap(pick_place_action)(obs.astype(np.float32), goals.astype(np.float32)))
     theirs = np.stack([scripted_action(o, g) for o, g in zip(obs, goals, strict=True)])
     np.testing.assert_allclose(ours, theirs, atol=1e-4)
+
+
+# --- the v2 reward ---
+
+
+def test_v2_shaping_functions_match_their_formulas():
+    """Meta-World's long-tail tolerance (0.1 at one margin's distance) and Hamacher product, by hand."""
+    from hyperjax_envs.metaworld import shaping
+
+    x = np.array([-0.3, 0.0, 0.02, 0.05, 0.15, 0.25])
+    got = np.asarray(shaping.tolerance(x, 0.0, 0.05, 0.1))
+    d = np.where(x < 0, -x, x - 0.05) / 0.1
+    want = np.where((x >= 0) & (x <= 0.05), 1.0, 1 / (d**2 * 9 + 1))
+    np.testing.assert_allclose(got, want, rtol=1e-6)
+    assert abs(float(shaping.tolerance(0.15, 0.0, 0.05, 0.1)) - 0.1) < 1e-6  # one margin out: value_at_margin
+    np.testing.assert_array_equal(np.asarray(shaping.tolerance(x, 0.0, 0.05, 0.0)), (x >= 0) & (x <= 0.05))
+    a, b = np.array([0.0, 1.0, 0.5, 0.3]), np.array([0.0, 0.7, 0.5, 0.9])
+    np.testing.assert_allclose(np.asarray(shaping.hamacher(a, b)),
+                               [0.0, 0.7, 0.25 / 0.75, 0.27 / (1.2 - 0.27)], rtol=1e-6)
+
+
+@needs_metaworld
+def test_v2_reward_equals_native_metaworld_on_its_states():
+    """`reward_v2` on native Meta-World's own states (scripted: reach, grasp, lift, place, success; then
+    random actions) against its `reward_function_version="v2"` reward, every step."""
+    import jax
+    from hyperjax_envs.metaworld.pick_place import PickPlaceTask, reward_v2
+
+    f = jax.jit(reward_v2)
+    env, mw_tasks = native.make_ml1("train", seed=0, reward_function_version="v2")
+    vecs = native.task_rand_vecs(mw_tasks)
+    rng = np.random.default_rng(1)
+    got, want, solved = [], [], False
+    for i, kind, steps in ((0, "scripted", 150), (3, "scripted", 150), (5, "random", 100)):
+        env.set_task(mw_tasks[i])
+        obs, _ = env.reset()
+        task = PickPlaceTask(np.int32(i), np.float32(vecs[i, :3]), np.float32(vecs[i, 3:]))
+        for _ in range(steps):
+            a = scripted_action(obs, vecs[i, 3:]) if kind == "scripted" else rng.uniform(-1, 1, 4)
+            obs, r, _, _, info = env.step(a)
+            pads = np.stack([env.get_body_com("leftpad"), env.get_body_com("rightpad")])
+            ours, to_goal = f(np.float32(obs), np.float32(env.tcp_center), np.float32(pads), np.float32(a), task,
+                              np.float32(env.init_tcp))
+            got.append(float(ours)), want.append(r)
+            assert (float(to_goal) <= 0.07) == (info["success"] > 0)
+            solved |= info["success"] > 0
+    np.testing.assert_allclose(got, want, atol=1e-4)  # float32 against float64, rewards in [0, 10]
+    assert solved and max(want) == 10.0 and min(want) < 1.0  # the whole range of the reward was visited

@@ -18,7 +18,8 @@ Reproduces native Meta-World's `pick-place-v3` as `metaworld.ML1` serves it (3.1
   reset + 0.04). The paper (Beck et al. 2022) reports Pick-Place on Meta-World v1. As in
   metaworld 3.x, "pick completed" is re-evaluated each step (Meta-World v1's own env latched it for
   the episode). The reach term's gripper bonus max(a[3], 0) / 50 uses the raw, unclipped action, as
-  native Meta-World does;
+  native Meta-World does. `reward_version="v2"`: Meta-World v2's shaped reward (`reward_v2`, in [0, 10]),
+  which the reference's config selects by default (`mw_version` 2) and ML10 uses;
 * success: ||puck - goal|| <= 0.07 after the step (`info["success"]`); `success(state)` returns it;
 * tasks: the 50 train or 50 test (object, goal) positions of `metaworld.ML1("pick-place-v3",
   seed=task_seed)` (`tasks.py`, Meta-World's sampling rule, checked against the package); a task is
@@ -48,7 +49,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from hyperjax_envs.metaworld import scene, tasks
+from hyperjax_envs.metaworld import scene, shaping, tasks
 from hyperjax_envs.mujoco import base  # noqa: F401  (CPU Cholesky lowering for MJX)
 from mujoco import mjx
 
@@ -86,7 +87,7 @@ class _Compiled(NamedTuple):
     qvel0: np.ndarray
     warm0: np.ndarray
     mocap0: np.ndarray
-    init_tcp_z: float
+    init_tcp: np.ndarray  # (3,) the fingertips' midpoint after the hand reset (Meta-World's init_tcp)
     ids: dict
 
 
@@ -102,15 +103,18 @@ def _compiled(*model_args) -> _Compiled:
         "objGeom": m.geom("objGeom").id,
         "right_ee": m.site("rightEndEffector").id,
         "left_ee": m.site("leftEndEffector").id,
+        "leftpad": m.body("leftpad").id,
+        "rightpad": m.body("rightpad").id,
     }
-    init_tcp_z = float((d.site_xpos[ids["right_ee"]][2] + d.site_xpos[ids["left_ee"]][2]) / 2.0)
+    init_tcp = (d.site_xpos[ids["right_ee"]] + d.site_xpos[ids["left_ee"]]) / 2.0
     with jax.ensure_compile_time_eval():
         mx = mjx.put_model(m, impl="jax")
         data0 = mjx.make_data(mx)
         quat = scene.MOCAP_QUAT / np.linalg.norm(scene.MOCAP_QUAT)
         data0 = data0.replace(mocap_quat=jnp.asarray(quat[None], jnp.float32))
     f32 = lambda x: np.array(x, np.float32)  # noqa: E731
-    return _Compiled(mx, data0, f32(d.qpos), f32(d.qvel), f32(d.qacc_warmstart), f32(d.mocap_pos[0]), init_tcp_z, ids)
+    return _Compiled(mx, data0, f32(d.qpos), f32(d.qvel), f32(d.qacc_warmstart), f32(d.mocap_pos[0]), f32(init_tcp),
+                     ids)
 
 
 def quat_from_matrix(m: jax.Array) -> jax.Array:
@@ -130,6 +134,43 @@ def quat_from_matrix(m: jax.Array) -> jax.Array:
     cands.append(jnp.stack([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1], 1.0 + tr]))
     q = jnp.stack(cands)[jnp.argmax(decision)]
     return q / jnp.linalg.norm(q)
+
+
+def _caging_v2(obj, tcp, pads, grip, obj_init_pos, init_tcp):
+    """Pick-place v2's grasp term: the pads caging the puck in y, the fingertips over it in x-z (its margin
+    from the reset positions), and the gripper command closing once the cage is nearly complete.
+
+    The pads' margins use their current positions: Meta-World's `init_left_pad` / `init_right_pad` are views
+    of the live body positions (gymnasium's `get_body_com` returns `data.body(name).xpos`, checked on
+    metaworld 3.1.1), so that is what native Meta-World computes."""
+    pad_margin, xz_margin, obj_radius = 0.05, 0.005, 0.015
+    caging = []
+    for delta, pad_y in ((pads[0, 1] - obj[1], pads[0, 1]), (obj[1] - pads[1, 1], pads[1, 1])):
+        margin = jnp.abs(jnp.abs(obj[1] - pad_y) - pad_margin)
+        caging.append(shaping.tolerance(delta, obj_radius, pad_margin, margin))
+    y_caging = shaping.hamacher(*caging)
+    xz = np.array([0, 2])
+    xz_margin_reset = jnp.linalg.norm(obj_init_pos[xz] - init_tcp[xz]) - xz_margin
+    xz_caging = shaping.tolerance(jnp.linalg.norm(tcp[xz] - obj[xz]), 0.0, xz_margin, xz_margin_reset)
+    caged = shaping.hamacher(y_caging, xz_caging)
+    gripping = jnp.where(caged > 0.97, jnp.clip(grip, 0.0, 1.0), 0.0)
+    return (shaping.hamacher(caged, gripping) + caged) / 2.0
+
+
+def reward_v2(obs, tcp, pads, action, task: PickPlaceTask, init_tcp):
+    """(reward, puck-goal distance) of Meta-World's pick-place v2 reward (metaworld 3.x's
+    `reward_function_version="v2"`): the grasp term and-ed (Hamacher) with being in place, plus 1 + 5 x in
+    place while lifted in the closed gripper, and 10 once within 0.05 of the goal. `obs` is this step's
+    observation, `tcp` the fingertips' midpoint, `pads (2, 3)` the left and right pad positions, `action` the
+    unclipped action; `init_tcp` the fingertips' midpoint after the hand reset."""
+    obj, opened, goal = obs[4:7], obs[3], task.goal
+    to_goal = jnp.linalg.norm(obj - goal)
+    in_place = shaping.tolerance(to_goal, 0.0, 0.05, jnp.linalg.norm(task.obj_init_pos - goal))
+    grasped = _caging_v2(obj, tcp, pads, action[-1], task.obj_init_pos, init_tcp)
+    reward = shaping.hamacher(grasped, in_place)
+    lifted = (jnp.linalg.norm(obj - tcp) < 0.02) & (opened > 0) & (obj[2] - 0.01 > task.obj_init_pos[2])
+    reward = jnp.where(lifted, reward + 1.0 + 5.0 * in_place, reward)
+    return jnp.where(to_goal < 0.05, 10.0, reward), to_goal
 
 
 @dataclass(frozen=True)
@@ -153,8 +194,8 @@ class ML1PickPlace:
     def __post_init__(self):
         if self.split not in ("train", "test"):
             raise ValueError(f"split must be 'train' or 'test', got {self.split!r}")
-        if self.reward_version != "v1":
-            raise ValueError(f"reward_version {self.reward_version!r} is not implemented; valid: 'v1'")
+        if self.reward_version not in ("v1", "v2"):
+            raise ValueError(f"reward_version {self.reward_version!r} is not implemented; valid: 'v1', 'v2'")
 
     @property
     def compiled(self) -> _Compiled:
@@ -218,7 +259,7 @@ class ML1PickPlace:
         reach = jnp.linalg.norm(obj - tcp)
         placing = jnp.linalg.norm(obj - goal)
         reach_xy = jnp.linalg.norm(obj[:2] - tcp[:2])
-        z_rew = jnp.abs(tcp[2] - self.compiled.init_tcp_z)
+        z_rew = jnp.abs(tcp[2] - self.compiled.init_tcp[2])
         reach_rew = jnp.where(reach_xy < 0.05, -reach, -reach_xy - 2.0 * z_rew)
         reach_rew = jnp.where(reach < 0.05, -reach + jnp.maximum(grip, 0.0) / 50.0, reach_rew)
         picked = obj[2] >= height_target - 0.01
@@ -246,7 +287,11 @@ class ML1PickPlace:
         d = mjx.kinematics(c.mx, d)
         frame = self._frame(d)
         obs = self._obs(frame, state.prev_obs)
-        reward, placing = self._reward_v1(state, obs[4:7], self._tcp(d), action[3])
+        if self.reward_version == "v1":
+            reward, placing = self._reward_v1(state, obs[4:7], self._tcp(d), action[3])
+        else:
+            pads = jnp.stack([d.xpos[c.ids["leftpad"]], d.xpos[c.ids["rightpad"]]])
+            reward, placing = reward_v2(obs, self._tcp(d), pads, action, state.task, c.init_tcp)
         success = placing <= SUCCESS_RADIUS
         new = state._replace(
             qpos=d.qpos, qvel=d.qvel, qacc_warmstart=d.qacc_warmstart, mocap_pos=mocap, prev_obs=frame,
