@@ -196,3 +196,34 @@ def test_report_of_runs_outside_table_1_says_so_with_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "no Table 1 experiments" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def test_claims_are_judged_by_one_sided_welch_tests():
+    """'beats' needs a significant a > b; 'matches or beats' fails only on a significant a < b; too few seeds
+    are said, not judged; diverged seeds are left out."""
+    from scipy import stats
+
+    from hyperjax import claims
+
+    beats, matches = claims.Claim("1", "bias", ">", "kaiming", 1), claims.Claim("2", "bias", ">=", "hfi", 1)
+    a, b = np.array([36.0, 36.5, 37.0, 36.2]), np.array([30.0, 33.0, 29.0, 31.5])
+    v = claims.judge(beats, "grid", a, b)
+    assert v.held and v.p == stats.ttest_ind(a, b, equal_var=False, alternative="greater").pvalue < 0.05
+    assert not claims.judge(beats, "grid", a, a + 0.1).held  # a tie does not beat
+    assert claims.judge(matches, "grid", a, a + 0.1).held  # but it matches
+    v = claims.judge(matches, "grid", b, a)
+    assert not v.held and v.p == stats.ttest_ind(b, a, equal_var=False, alternative="less").pvalue
+    v = claims.judge(beats, "grid", np.append(a, np.nan), b)
+    assert v.a[2] == 4 and v.held  # the diverged seed is left out
+    assert claims.judge(beats, "grid", a[:1], b).held is None
+
+
+def test_report_writes_the_papers_claims_with_p_values(tmp_path):
+    fake_run(tmp_path / "runs", "grid_bias", [36.9, 36.7, 36.8])
+    fake_run(tmp_path / "runs", "grid_kaiming", [30.0, 31.0, 29.5])
+    fake_run(tmp_path / "runs", "grid_hfi", [37.5, 37.6, 37.4])
+    report(tmp_path / "runs", tmp_path / "out")
+    md = (tmp_path / "out" / "claims.md").read_text()
+    assert "| 1 | (1) HN Bias-HyperInit beats HN Kaiming | Grid-World | 36.8 ± 0.058 (3) | 30.17 ± 0.44 (3) |" in md
+    assert md.count("| yes |") == 1 and md.count("| **no** |") == 1  # Bias is under HFI: claim (2) fails
+    assert "Standard" not in md.split("\n\n")[1]  # no claim on a method that did not run

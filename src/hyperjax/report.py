@@ -11,7 +11,9 @@ reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics
   diverged (non-finite loss or parameters) are counted in the cell and left out of mean and test;
 * `curves.png`: learning curves, one panel per environment, mean with a 68% band (± s.e.);
 * `scaling.png`: return vs base size and vs total parameters, where runs of several base sizes
-  exist.
+  exist;
+* `table2.md`: Meta-World's meta-test success beside the paper's, where such runs exist;
+* `claims.md`: the paper's claims held or not on these runs, with p-values (claims.py).
 """
 
 from __future__ import annotations
@@ -361,6 +363,17 @@ def table2(runs: list[Run]) -> str | None:
                                "from the best (two-tailed t-test, p = 0.05).\n")
 
 
+def write_claims(out: Path, samples: dict) -> None:
+    """`claims.md`: the paper's claims judged on `samples` ({table: {(method, env): per-seed metric}}), where
+    some claim's two methods ran."""
+    from hyperjax import claims
+
+    results = claims.verdicts(samples)
+    if results:
+        (out / "claims.md").write_text("# The paper's claims on these runs\n\n" + claims.markdown(
+            results, METHOD_NAMES, {**ENV_TITLES, **TABLE2_TITLES}))
+
+
 def report(root: Path, out: Path) -> Path:
     import matplotlib
 
@@ -374,11 +387,13 @@ def report(root: Path, out: Path) -> Path:
         raise ReportError(f"no finished runs (summary.json) under {root}")
     runs = load_runs(root)
     md2 = table2(runs)
+    success = {(r.method, r.env): 100 * r.success for r in runs if r.success is not None}
     if md2:
         out.mkdir(parents=True, exist_ok=True)
         (out / "table2.md").write_text("# Table 2: Meta-World, ours beside the paper\n\n" + md2)
     runs = [r for r in runs if r.env in ENVS]
     if not runs and md2:
+        write_claims(out, {2: success})
         return out / "table2.md"
     if not any(r.method in METHOD_NAMES for r in runs):
         raise ReportError(f"no Table 1 experiments (<env>_<method>, one learning rate) among the finished runs "
@@ -386,6 +401,7 @@ def report(root: Path, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     md, methods, envs, cells = table1(runs)
     (out / "table1.md").write_text("# Table 1: ours beside the paper\n\n" + md)
+    write_claims(out, {1: {key: r.per_seed for key, r in cells.items()}, 2: success})
     rows = [[c.strip() for c in line.strip("|").split("|")] for line in md.split("\n\n")[0].splitlines()]
     plot_table([rows[0]] + rows[2:], out / "table1.png")
     plot_curves(runs, envs, out / "curves.png")
