@@ -227,3 +227,18 @@ def test_report_writes_the_papers_claims_with_p_values(tmp_path):
     assert "| 1 | (1) HN Bias-HyperInit beats HN Kaiming | Grid-World | 36.8 ± 0.058 (3) | 30.17 ± 0.44 (3) |" in md
     assert md.count("| yes |") == 1 and md.count("| **no** |") == 1  # Bias is under HFI: claim (2) fails
     assert "Standard" not in md.split("\n\n")[1]  # no claim on a method that did not run
+
+
+def test_the_size_studys_claim_is_judged_at_each_base_size(tmp_path):
+    from hyperjax import experiments
+
+    for name, per_seed in (("size_cheetah_dir_standard_XS", [900.0, 950.0, 920.0]),
+                           ("size_cheetah_dir_bias_XS", [1500.0, 1480.0, 1530.0]),
+                           ("size_cheetah_dir_standard_M", [2000.0, 2050.0, 2010.0]),
+                           ("size_cheetah_dir_bias_M", [1200.0, 1250.0, 1190.0])):
+        fake_run(tmp_path / "runs", name, per_seed, experiments.get(name).to_dict())
+    report(tmp_path / "runs", tmp_path / "out")
+    rows = [line for line in (tmp_path / "out" / "claims.md").read_text().splitlines() if line.startswith("| 3 |")]
+    assert len(rows) == 2
+    assert "Cheetah-Dir, base M" in rows[0] and rows[0].endswith("| **no** |")
+    assert "Cheetah-Dir, base XS" in rows[1] and rows[1].endswith("| yes |")

@@ -14,6 +14,9 @@ The claims (SPEC section 5; Beck et al. 2022, sections 5-6), in every environmen
   the standard architecture.
 * Table 2 (ML1 Pick-Place, success): Bias-HyperInit beats the standard policy; Bias-HyperInit matches or beats
   HFI; FiLM with Bias-HyperInit beats FiLM with naive Normc.
+* The base-size study (table 3 here: the size study's runs, one comparison per environment and base size):
+  a hypernetwork with Bias-HyperInit matches or beats the standard architecture at equal base size. (Its
+  second statement, at equal total parameters once large enough, is read off `scaling.png`, not tested.)
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ class Claim:
     a: str  # method names as in report.METHOD_NAMES
     relation: str  # ">" (beats) or ">=" (matches or beats)
     b: str
-    table: int  # 1: evaluation return, 2: meta-test success
+    table: int  # 1: evaluation return, 2: meta-test success, 3: the size study's evaluation return
 
 
 CLAIMS = (
@@ -45,6 +48,7 @@ CLAIMS = (
     Claim("1", "bias", ">", "standard", 2),
     Claim("2", "bias", ">=", "hfi", 2),
     Claim("3", "film_bias", ">", "film_normc", 2),
+    Claim("1", "bias", ">=", "standard", 3),
 )
 
 
@@ -100,6 +104,6 @@ def markdown(results: list[Verdict], method_names: dict[str, str], env_names: di
                      f"{v.p:.3g} | {held} |")
     return "\n".join(lines) + (
         "\n\nWelch's t-test, one-sided, over the seeds that did not diverge (table 1: evaluation return; table 2: "
-        "meta-test success). 'beats': held when the test of a > b gives p < 0.05. 'matches or beats': held "
+        "meta-test success; table 3: the size study, evaluation return at each base size). 'beats': held when the test of a > b gives p < 0.05. 'matches or beats': held "
         "unless the test of a < b gives p < 0.05 (p is that test's). Claim (1) of table 1, naive initialisation "
         "makes hypernetworks fail, is read as Bias-HyperInit beating naive Kaiming and naive Normc.\n")

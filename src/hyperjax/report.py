@@ -401,7 +401,9 @@ def report(root: Path, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     md, methods, envs, cells = table1(runs)
     (out / "table1.md").write_text("# Table 1: ours beside the paper\n\n" + md)
-    write_claims(out, {1: {key: r.per_seed for key, r in cells.items()}, 2: success})
+    sizes = {(r.method, f"{ENV_TITLES[r.env]}, base {r.config.get('base_size')}"): r.per_seed for r in runs
+             if str(r.summary.get("experiment", "")).startswith("size_")}
+    write_claims(out, {1: {key: r.per_seed for key, r in cells.items()}, 2: success, 3: sizes})
     rows = [[c.strip() for c in line.strip("|").split("|")] for line in md.split("\n\n")[0].splitlines()]
     plot_table([rows[0]] + rows[2:], out / "table1.png")
     plot_curves(runs, envs, out / "curves.png")
