@@ -104,6 +104,7 @@ def markdown(results: list[Verdict], method_names: dict[str, str], env_names: di
                      f"{v.p:.3g} | {held} |")
     return "\n".join(lines) + (
         "\n\nWelch's t-test, one-sided, over the seeds that did not diverge (table 1: evaluation return; table 2: "
-        "meta-test success; table 3: the size study, evaluation return at each base size). 'beats': held when the test of a > b gives p < 0.05. 'matches or beats': held "
-        "unless the test of a < b gives p < 0.05 (p is that test's). Claim (1) of table 1, naive initialisation "
+        "meta-test success; table 3: the size study, evaluation return at each base size). 'beats': held when "
+        "the test of a > b gives p < 0.05. 'matches or beats': held unless the test of a < b gives p < 0.05 (p "
+        "is that test's). Claim (1) of table 1, naive initialisation "
         "makes hypernetworks fail, is read as Bias-HyperInit beating naive Kaiming and naive Normc.\n")
