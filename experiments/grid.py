@@ -7,10 +7,12 @@ latent 5, KL weight 1, a Bernoulli reward decoder, 3 VAE steps of 25 trials per 
 running normalisation of states, latents and rewards (the fork's setting). The metric is the reference's
 evaluation every 5 updates (the fork's `experiment_sets/all_envs.py`) on 16 fresh tasks.
 
-Deliberate deviations: one embedding width (`embed_dim` 16) for action, reward and state before the GRU,
-where the reference embeds no action and uses 8 (reward) and 32 (state); GRU 64 as the config file, where
-the fork's experiment sets override it to 256; base sizes M (standard) and XS (hypernetwork, FiLM) as the
-paper's appendix states for Grid-World, where the experiment sets use XL throughout.
+Deliberate deviations: one embedding width (16) for action, reward and state before the GRU (the fields
+`action_embed_dim`, `reward_embed_dim`, `state_embed_dim`; `embed_dim` sets all three), where the reference
+embeds no action and uses 8 (reward) and 32 (state), kept until a controlled run decides (issue 33); GRU 64 as
+the config file, where the fork's experiment sets override it to 256; base sizes M (standard) and XS
+(hypernetwork, FiLM) as the paper's appendix states for Grid-World, where the experiment sets use XL
+throughout.
 """
 
 from __future__ import annotations

@@ -14,13 +14,14 @@ evaluation every 25 updates on 16 fresh tasks. Trials: one episode for Cheetah-D
 fork's `max_rollouts_per_task`), two for Walker and Humanoid-Dir (Humanoid-Dir is not in the fork:
 lmzintgraf/varibad's config).
 
-Deliberate deviations: VariBAD's frames per update are laid out as more envs x 25 steps (Ant-Dir
-128 x 25 for 16 x 200): the recurrent state carries across rollouts, and GAE's (gamma lambda)^25 = 0.03
-makes the truncation immaterial; RL2 keeps the reference's 16 envs x `policy_num_steps`, its PPO's BPTT
-horizon. One embedding width (`embed_dim` 16) for action, reward and state before the GRU, where the
-reference uses 16 / 16 / 32 (Walker 32 / 32 / 32). The latent embedding is 10 wide everywhere (the fork's
-sets: 10 for Ant-Dir, 25 elsewhere). `+large_batch` (e.g. `ant_dir_bias+large_batch`) is the earlier
-throughput layout: 2048 envs x 25 steps per update with the reference's minibatch size in samples.
+Deliberate deviations: VariBAD's frames per update are laid out as more envs x 25 steps (Ant-Dir 128 x 25 for
+16 x 200): the recurrent state carries across rollouts, and GAE's (gamma lambda)^25 = 0.03 makes the
+truncation immaterial; RL2 keeps the reference's 16 envs x `policy_num_steps`, its PPO's BPTT horizon. One
+embedding width (16: `action_embed_dim`, `reward_embed_dim`, `state_embed_dim`) for action, reward and state
+before the GRU, where the reference uses 16 / 16 / 32 (Walker 32 / 32 / 32). The latent embedding is 10 wide
+everywhere (the fork's sets: 10 for Ant-Dir, 25 elsewhere). `+large_batch` (e.g. `ant_dir_bias+large_batch`)
+is the earlier throughput layout: 2048 envs x 25 steps per update with the reference's minibatch size in
+samples.
 """
 
 from __future__ import annotations

@@ -92,3 +92,29 @@ def test_modules_take_only_their_group_so_settings_outside_it_reach_no_module():
         PolicyConfig.of(base).init = "hfi"
     agent = Agent(EncoderConfig.of(base), PolicyConfig.of(base), 4, True)
     assert not hasattr(agent.policy_config, "lr") and not hasattr(agent.encoder_config, "architecture")
+
+
+def test_embed_dim_sets_the_three_embedding_widths_and_an_action_width_of_0_drops_the_action():
+    """`embed_dim` (config.json files of earlier versions, `--set`) is an alias of the three widths; each
+    width shapes its layer, and action 0 leaves the action out of the GRU's input and of the decoders."""
+    import jax
+    import jax.numpy as jnp
+
+    from hyperjax.config import EncoderConfig
+    from hyperjax.encoders.varibad import VAE
+
+    old = from_dict({"embed_dim": 8, "encoder": "varibad"})
+    assert (old.action_embed_dim, old.reward_embed_dim, old.state_embed_dim) == (8, 8, 8)
+    assert apply_overrides(Config(), ["encoder.embed_dim=4"]).state_embed_dim == 4
+    with pytest.raises(ConfigError, match="action_embed_dim"):
+        apply_overrides(Config(), ["embed_dim=-1"])
+    for action, decoder in ((0, "reward"), (0, "state"), (6, "state")):
+        cfg = Config(encoder="varibad", decoder=decoder, action_embed_dim=action, reward_embed_dim=3,
+                     state_embed_dim=32)
+        vae = VAE(EncoderConfig.of(cfg), 7, 2, False)
+        params = jax.eval_shape(vae.init, jax.random.key(0), jnp.zeros((1, cfg.gru_size)), jnp.zeros((1, 2)),
+                                jnp.zeros((1,)), jnp.zeros((1, 7)))["params"]
+        core = params["encoder"]["core"]
+        assert core["state_embed"]["kernel"].shape == (7, 32) and core["reward_embed"]["kernel"].shape == (1, 3)
+        assert ("action_embed" in core) == (action > 0) and ("action_embed" in params["decoder"]) == (action > 0)
+        assert core["gru"]["ir"]["kernel"].shape[0] == action + 3 + 32  # the GRU's input: the embeddings

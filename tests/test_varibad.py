@@ -13,8 +13,8 @@ from hyperjax.train import METRIC_KEYS, make_train
 
 # trials of 60 steps straddle rollouts of 50
 CFG = Config(env="grid_world", encoder="varibad", frames=8 * 50 * 4, num_envs=8, num_steps=50, gru_size=16,
-             latent_dim=3, embed_dim=8, base_size="XS", num_minibatches=2, updates_per_chunk=1,
-             vae_buffer_trials=24, vae_batch_trials=4)
+             latent_dim=3, action_embed_dim=8, reward_embed_dim=8, state_embed_dim=8, base_size="XS", num_minibatches=2,
+             updates_per_chunk=1, vae_buffer_trials=24, vae_batch_trials=4)
 
 
 @pytest.fixture(scope="module")

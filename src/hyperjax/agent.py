@@ -19,7 +19,7 @@ import jax.numpy as jnp
 from flax import linen as nn
 
 from hyperjax.config import EncoderConfig, PolicyConfig
-from hyperjax.encoders.rl2 import TransitionGRU, encode_action, reset_at_trial_start
+from hyperjax.encoders.rl2 import TransitionGRU, embed_widths, encode_action, reset_at_trial_start
 from hyperjax.networks.policy import ActorCritic
 
 
@@ -45,7 +45,7 @@ class Agent(nn.Module):
 
     def setup(self):
         if self.encoder_config.encoder == "rl2":
-            self.encoder = TransitionGRU(self.encoder_config.gru_size, self.encoder_config.embed_dim)
+            self.encoder = TransitionGRU(self.encoder_config.gru_size, embed_widths(self.encoder_config))
         self.policy = ActorCritic(self.policy_config, self.action_dim, self.discrete)
 
     def _embed(self, x: StepInput) -> jax.Array:

@@ -30,6 +30,8 @@ SCHEMES = {
 BASE_SIZE_NAMES = ("XS", "S", "M", "L", "XL", "XXL")
 GROUPS = ("env", "run", "eval", "encoder", "policy", "ppo")
 RUN_DIR_KEYS = ("experiment", "seeds", "lrs", "inits", "processes")  # what a run's config.json holds besides the fields
+# keys that set several fields at once (config.json files of earlier versions hold `embed_dim`)
+ALIASES = {"embed_dim": ("action_embed_dim", "reward_embed_dim", "state_embed_dim")}
 
 
 class ConfigError(ValueError):
@@ -59,7 +61,11 @@ class Config:
     encoder: str = F("rl2", "encoder", "task encoder", choices=ENCODERS)
     gru_size: int = F(128, "encoder", "GRU hidden size", lo=1, hi=65536)
     latent_dim: int = F(5, "encoder", "VariBAD latent m's dimension", lo=1, hi=4096)
-    embed_dim: int = F(16, "encoder", "embedding width of action / reward / state before the GRU", lo=1, hi=65536)
+    action_embed_dim: int = F(16, "encoder", "width of the action embedding before the GRU and in the decoders; 0: "
+                              "actions are not input", lo=0, hi=65536)
+    reward_embed_dim: int = F(16, "encoder", "width of the reward embedding before the GRU", lo=1, hi=65536)
+    state_embed_dim: int = F(16, "encoder", "width of the state embedding before the GRU and in the decoders", lo=1,
+                             hi=65536)
     vae_lr: float = F(1e-3, "encoder", "VAE Adam learning rate", lo=0.0, hi=1.0, lo_open=True)
     kl_weight: float = F(0.01, "encoder", "weight of the ELBO's KL terms", lo=0.0, hi=1e6)
     decoder: str = F("reward", "encoder", "what the VAE decodes", choices=("reward", "state"))
@@ -243,6 +249,12 @@ FIELDS = {f.name: f for f in fields(Config)}
 DOTTED = {f"{f.metadata['group']}.{f.name}": f.name for f in fields(Config)}
 
 
+def _targets(key: str) -> tuple[str, ...]:
+    """The fields a key sets: one (flat `lr`, dotted `ppo.lr`), or an alias's (`embed_dim`, `encoder.embed_dim`)."""
+    alias = key.partition(".")[2] if key.startswith("encoder.") else key
+    return ALIASES.get(alias) or (field_name(key),)
+
+
 def field_name(key: str) -> str:
     """The field a flat (`lr`) or dotted (`ppo.lr`) key names; ConfigError for an unknown key."""
     if key in FIELDS:
@@ -284,14 +296,15 @@ def apply_overrides(config: Config, overrides: list[str]) -> Config:
         if "=" not in item:
             raise ConfigError(f"--set expects key=value, got {item!r}")
         key, text = item.split("=", 1)
-        values[field_name(key.strip())] = parse_value(key.strip(), text.strip())
+        for name in _targets(key.strip()):
+            values[name] = parse_value(name, text.strip())
     return dataclasses.replace(config, **values).validate()
 
 
 def from_dict(d: dict[str, Any]) -> Config:
     """The config of a dict of fields (flat or dotted keys, e.g. a run's config.json, whose run-directory keys
     `RUN_DIR_KEYS` are skipped); ConfigError for an unknown key or a bad value."""
-    values = {field_name(k): v for k, v in d.items() if k not in RUN_DIR_KEYS}
+    values = {name: v for k, v in d.items() if k not in RUN_DIR_KEYS for name in _targets(k)}
     try:
         return Config(**values).validate()
     except TypeError as e:

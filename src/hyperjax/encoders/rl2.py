@@ -25,25 +25,34 @@ def encode_action(action: jax.Array, action_dim: int, discrete: bool) -> jax.Arr
     return action.astype(jnp.float32)
 
 
+def embed_widths(config) -> tuple[int, int, int]:
+    """(action, reward, state) embedding widths of an `EncoderConfig`."""
+    return config.action_embed_dim, config.reward_embed_dim, config.state_embed_dim
+
+
 class TransitionGRU(nn.Module):
-    """The recurrent encoder: embed (a, r, s) (Linear -> ReLU each), then a GRU step.
+    """The recurrent encoder: embed (a, r, s) (Linear -> ReLU each, widths `embed`; an action width of 0
+    leaves the action out, as the reference's `action_embedding_size` 0), then a GRU step.
 
     `embed` has no recurrence, so a rollout embeds all `(T, B)` inputs at once and only the
     GRU cell runs inside the time scan."""
 
     hidden_size: int
-    embed_dim: int
+    widths: tuple[int, int, int]  # action, reward, state
 
     def setup(self):
-        self.action_embed = TorchLinear(self.embed_dim)
-        self.reward_embed = TorchLinear(self.embed_dim)
-        self.state_embed = TorchLinear(self.embed_dim)
+        action, reward, state = self.widths
+        self.action_embed = TorchLinear(action) if action else None
+        self.reward_embed = TorchLinear(reward)
+        self.state_embed = TorchLinear(state)
         self.gru = nn.GRUCell(self.hidden_size, kernel_init=orthogonal(), recurrent_kernel_init=orthogonal())
 
     def embed(self, action: jax.Array, reward: jax.Array, state: jax.Array) -> jax.Array:
-        """(..., A), (...), (..., S) -> (..., 3 * embed_dim)."""
-        return jnp.concatenate([nn.relu(self.action_embed(action)), nn.relu(self.reward_embed(reward[..., None])),
-                                nn.relu(self.state_embed(state))], axis=-1)
+        """(..., A), (...), (..., S) -> (..., sum of the widths)."""
+        parts = [nn.relu(self.reward_embed(reward[..., None])), nn.relu(self.state_embed(state))]
+        if self.action_embed is not None:
+            parts.insert(0, nn.relu(self.action_embed(action)))
+        return jnp.concatenate(parts, axis=-1)
 
     def step(self, h: jax.Array, embedded: jax.Array) -> jax.Array:
         h, _ = self.gru(h, embedded)

@@ -10,7 +10,8 @@
                  input_action on)
              "state" (Walker): p(s_{j+1} | m, s_j, a_j), Gaussian, unit variance: squared error averaged
                  over state dimensions (the reference's "deterministic" state decoder)
-             Each input is embedded (Linear -> ReLU, `embed_dim`), then a ReLU MLP (`DECODER_LAYERS`).
+             Each input is embedded (Linear -> ReLU; `state_embed_dim`, `action_embed_dim`), then a ReLU MLP
+             (`DECODER_LAYERS`).
              Every Linear layer of the VAE has PyTorch's default initialisation, as the reference's.
              `config.reward_likelihood` overrides the per-env choice ("auto").
     ELBO     for every t = 0..L (L transitions in the trial), one reparameterised sample m_t ~ q_t decodes
@@ -46,7 +47,7 @@ from flax import linen as nn
 
 from hyperjax.config import ConfigError, EncoderConfig
 from hyperjax.encoders.base import TaskEncoder
-from hyperjax.encoders.rl2 import TransitionGRU, encode_action
+from hyperjax.encoders.rl2 import TransitionGRU, embed_widths, encode_action
 from hyperjax.networks.linear import TorchLinear
 from hyperjax.ppo.normalisation import RunningStats, init_stats, normalise, update_stats
 
@@ -62,11 +63,11 @@ class Encoder(nn.Module):
     """GRU over embedded (a_t, r_t, s_{t+1}) and the heads of q(m | h)."""
 
     hidden_size: int
-    embed_dim: int
+    widths: tuple[int, int, int]  # action, reward, state embedding widths
     latent_dim: int
 
     def setup(self):
-        self.core = TransitionGRU(self.hidden_size, self.embed_dim)
+        self.core = TransitionGRU(self.hidden_size, self.widths)
         self.mean = TorchLinear(self.latent_dim)
         self.logvar = TorchLinear(self.latent_dim)
 
@@ -100,15 +101,17 @@ class RewardDecoder(nn.Module):
     """p(r_j | m, s_{j+1}) (or also s_j, a_j): one output per (m, transition), `(...)`."""
 
     layers: tuple[int, ...]
-    embed_dim: int
+    widths: tuple[int, int, int]  # action, reward, state embedding widths (action 0: no action input)
     condition_on_transition: bool  # also s_j and a_j (MuJoCo)
 
     @nn.compact
     def __call__(self, m, obs, action, next_obs):
-        state_embed = TorchLinear(self.embed_dim, name="state_embed")  # shared by s_j and s_{j+1}
+        state_embed = TorchLinear(self.widths[2], name="state_embed")  # shared by s_j and s_{j+1}
         parts = {"latent": m, "next_state": nn.relu(state_embed(next_obs))}
         if self.condition_on_transition:
-            parts |= {"state": nn.relu(state_embed(obs)), "action": _embed(action, self.embed_dim, "action_embed")}
+            parts["state"] = nn.relu(state_embed(obs))
+            if self.widths[0]:
+                parts["action"] = _embed(action, self.widths[0], "action_embed")
         return _mlp(parts, self.layers, 1)[..., 0]
 
 
@@ -116,14 +119,15 @@ class StateDecoder(nn.Module):
     """p(s_{j+1} | m, s_j, a_j): the predicted mean of s_{j+1}, `(..., S)`."""
 
     layers: tuple[int, ...]
-    embed_dim: int
+    widths: tuple[int, int, int]  # action, reward, state embedding widths (action 0: no action input)
     obs_dim: int
 
     @nn.compact
     def __call__(self, m, obs, action, next_obs):
         del next_obs
-        parts = {"latent": m, "state": _embed(obs, self.embed_dim, "state_embed"),
-                 "action": _embed(action, self.embed_dim, "action_embed")}
+        parts = {"latent": m, "state": _embed(obs, self.widths[2], "state_embed")}
+        if self.widths[0]:
+            parts["action"] = _embed(action, self.widths[0], "action_embed")
         return _mlp(parts, self.layers, self.obs_dim)
 
 
@@ -148,12 +152,12 @@ class VAE(nn.Module):
 
     def setup(self):
         cfg = self.config
-        self.encoder = Encoder(cfg.gru_size, cfg.embed_dim, cfg.latent_dim)
+        self.encoder = Encoder(cfg.gru_size, embed_widths(cfg), cfg.latent_dim)
         layers = DECODER_LAYERS[self.discrete]
         if cfg.decoder == "reward":
-            self.decoder = RewardDecoder(layers, cfg.embed_dim, condition_on_transition=not self.discrete)
+            self.decoder = RewardDecoder(layers, embed_widths(cfg), condition_on_transition=not self.discrete)
         else:
-            self.decoder = StateDecoder(layers, cfg.embed_dim, self.obs_dim)
+            self.decoder = StateDecoder(layers, embed_widths(cfg), self.obs_dim)
 
     def _action(self, action):
         return encode_action(action, self.action_dim, self.discrete)
