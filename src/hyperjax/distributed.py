@@ -20,6 +20,7 @@ supervises (`supervise`), which turns such an abort into one line and an exit co
 
 from __future__ import annotations
 
+import codecs
 import os
 import signal
 import subprocess
@@ -168,6 +169,20 @@ def _runtime_noise(line: str) -> bool:
         ("    @ ", "*** Check failure", "RPC: /", "Barrier result", "The tasks have crashed", "[Gloo]"))
 
 
+def _segments(stream):
+    """The text of the binary `stream` in pieces that end at a newline or a carriage return (a progress bar
+    redraws with carriage returns), each as soon as it is complete."""
+    decode, buf = codecs.getincrementaldecoder("utf-8")(errors="replace").decode, ""
+    while chunk := stream.read1(4096):
+        buf += decode(chunk)
+        cut = max(buf.rfind("\n"), buf.rfind("\r"))
+        if cut >= 0:
+            head, buf = buf[:cut + 1], buf[cut + 1:]
+            yield from head.splitlines(keepends=True)
+    if buf:
+        yield buf
+
+
 def _die_with_parent() -> None:
     """In the child, before it runs: the kernel kills it when the supervisor dies (Linux; elsewhere a no-op)."""
     try:
@@ -185,20 +200,22 @@ def supervise(argv: list[str], c: Cluster, log_path: str, join_timeout: int) -> 
     cmd = [sys.executable, "-m", "hyperjax.cli", *argv]
     joined = False
     os.makedirs(os.path.dirname(log_path) or ".", exist_ok=True)
-    with open(log_path, "a") as log, subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True,
+    with open(log_path, "a") as log, subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE,
                                                       preexec_fn=_die_with_parent) as child:
         signal.signal(signal.SIGTERM, lambda *_: child.send_signal(signal.SIGTERM))  # the child saves and stops
-        try:
-            for line in child.stderr:
-                log.write(line)
-                log.flush()
-                joined = joined or line.startswith(JOINED)
-                if not _runtime_noise(line):
-                    sys.stderr.write(line)
-                    sys.stderr.flush()
-        except KeyboardInterrupt:  # the child got the same Ctrl-C: it saves and exits
-            pass
-        code = child.wait()
+        while True:
+            try:
+                for segment in _segments(child.stderr):
+                    log.write(segment)
+                    log.flush()
+                    joined = joined or segment.startswith(JOINED)
+                    if not _runtime_noise(segment):
+                        sys.stderr.write(segment)
+                        sys.stderr.flush()
+                code = child.wait()
+                break
+            except KeyboardInterrupt:  # the child got the same Ctrl-C: it saves and exits; keep passing it on
+                continue
     if code >= 0:
         return code
     who = f"process {c.process_id}" if c.process_id is not None else "this process"
