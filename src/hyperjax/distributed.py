@@ -123,14 +123,16 @@ def agree(stop_requested: bool, save_if_stopping: bool, save_if_going_on: bool) 
 
 def missing(chunk: int, wait_seconds: float = 3.0) -> list[int] | None:
     """After a collective of `chunk` failed: the processes that did not report alive within `wait_seconds`
-    (every survivor reports itself through the runtime's key-value store, hosted by process 0); None when the
-    store itself is unreachable (process 0, its host, is the one lost)."""
+    (every survivor reports itself through the runtime's key-value store, hosted by process 0); None when that
+    cannot be asked (the store is unreachable: process 0, its host, may be the one lost)."""
     import jax
-    from jax._src import distributed  # the runtime's client: JAX exposes no public key-value API
 
-    client, me, n = distributed.global_state.client, jax.process_index(), jax.process_count()
+    me, n = jax.process_index(), jax.process_count()
     prefix = f"hyperjax/alive_after_failure/{chunk}/"
     try:
+        from jax._src import distributed  # the runtime's client: JAX exposes no public key-value API
+
+        client = distributed.global_state.client
         client.key_value_set(f"{prefix}{me}", "1")
         deadline = time.monotonic() + wait_seconds
         while True:
@@ -138,7 +140,7 @@ def missing(chunk: int, wait_seconds: float = 3.0) -> list[int] | None:
             if len(alive) == n or time.monotonic() > deadline:
                 return [i for i in range(n) if i not in alive]
             time.sleep(0.2)
-    except Exception:  # the store's errors are the runtime's own types
+    except Exception:  # the store's errors are the runtime's own types; a jax without this client: ImportError
         return None
 
 
@@ -146,8 +148,8 @@ def lost_message(chunk: int, error: BaseException, gone: list[int] | None) -> st
     """One line: which processes were lost at `chunk` (`gone`, see `missing`), and the failing step's error."""
     import jax
 
-    who = ("process 0 (the coordinator)" if gone is None else
-           "process(es) " + ", ".join(map(str, gone)) if gone else "a process")
+    who = ("another process (which could not be asked: process 0, the coordinator, may be the one lost)"
+           if gone is None else "process(es) " + ", ".join(map(str, gone)) if gone else "a process")
     cause = " ".join(str(error).split())[:200]
     return (f"process {jax.process_index()} of {jax.process_count()}: lost {who} during chunk {chunk} ({cause}); "
             f"stopped")
