@@ -72,25 +72,24 @@ def test_the_cluster_comes_from_the_arguments_or_a_slurm_or_open_mpi_job():
             distributed.cluster(*args, environ={})
 
 
-def test_two_processes_train_the_parameters_of_two_devices_and_of_one_with_process_0_the_only_writer(tmp_path):
-    """2 processes x 1 device, 1 process x 2 devices, 1 device: the same member at the same batch and seed. One
-    member: its envs are split over the processes, so its gradients and statistics reduce across them."""
-    runs = {name: tmp_path / name for name in ("two_processes", "two_devices", "one_device")}
+def test_two_processes_train_the_parameters_of_two_devices_with_process_0_the_only_writer(tmp_path):
+    """2 processes x 1 device and 1 process x 2 devices: the same member at the same batch and seed (1 device:
+    the slow test below). One member: its envs are split over the processes, so its gradients and statistics
+    reduce across them."""
+    runs = {name: tmp_path / name for name in ("two_processes", "two_devices")}
     frames = ["--frames", str(4 * 4 * 8 * 60), "--seeds", "1"]
     procs = _processes([*RUN, *frames, "--out", str(runs["two_processes"])])
     results = _finish(procs)
     assert [code for code, _, _ in results] == [0, 0], results
     assert "over 1 seed(s)" in results[0][1] and "grid_rl2: return" not in results[1][1]  # process 0 reports
-    for name, devices in (("two_devices", 2), ("one_device", 1)):
-        p = _hyperjax([*RUN, *frames, "--out", str(runs[name])], devices=devices)
-        assert p.wait(timeout=240) == 0, p.communicate()[1]
+    p = _hyperjax([*RUN, *frames, "--out", str(runs["two_devices"])], devices=2)
+    assert p.wait(timeout=240) == 0, p.communicate()[1]
     config = json.loads((runs["two_processes"] / "config.json").read_text())
     summary = json.loads((runs["two_processes"] / "summary.json").read_text())
     assert config["processes"] == 2 and summary["processes"] == 2 and summary["devices"] == 2
     assert len((runs["two_processes"] / "metrics.csv").read_text().splitlines()) == 1 + 4  # one writer, 4 chunks
     params = {name: _params(out) for name, out in runs.items()}
     assert _max_difference(params["two_processes"], params["two_devices"]) == 0.0  # the same program
-    assert _max_difference(params["two_processes"], params["one_device"]) < 1e-5  # up to float reduction order
 
 
 def test_a_process_that_never_joins_is_reported_and_nothing_is_written(tmp_path):
@@ -107,7 +106,8 @@ def test_a_process_that_never_joins_is_reported_and_nothing_is_written(tmp_path)
 @pytest.mark.slow
 def test_a_killed_process_is_reported_and_the_run_resumes_on_as_many_processes(tmp_path):
     """Kill process 1 mid-run: process 0 stops within seconds naming it (exit 4), the newest checkpoint is
-    intact, one process may not resume the run, two finish it with the parameters of an uninterrupted run."""
+    intact, one process may not resume the run, two finish it with the parameters of an uninterrupted run on
+    2 devices, and those are one device's up to float reduction order."""
     out, frames = tmp_path / "run", ["--frames", str(12 * 4 * 8 * 60)]
     procs = _processes([*RUN, *frames, "--out", str(out)])
     deadline = time.monotonic() + 180
@@ -127,5 +127,7 @@ def test_a_killed_process_is_reported_and_the_run_resumes_on_as_many_processes(t
     results = _finish(_processes(["grid_rl2", "--quiet", "--out", str(out), "--resume"]))
     assert [c for c, _, _ in results] == [0, 0], results
     whole = _hyperjax([*RUN, *frames, "--out", str(tmp_path / "whole")], devices=2)
-    assert whole.wait(timeout=240) == 0
+    one = _hyperjax([*RUN, *frames, "--out", str(tmp_path / "one_device")])
+    assert whole.wait(timeout=240) == 0 and one.wait(timeout=240) == 0
     assert _max_difference(_params(out), _params(tmp_path / "whole")) == 0.0
+    assert _max_difference(_params(out), _params(tmp_path / "one_device")) < 1e-5

@@ -105,7 +105,8 @@ def _uniform_bounded(x: np.ndarray, fan_in: int):
 
 def test_embedding_layers_have_pytorch_default_init_and_the_gru_orthogonal_weights():
     cfg = Config(env="grid_world", encoder="varibad", architecture="hypernetwork", init="bias", base_size="XL",
-                 gru_size=64, embed_dim=32, latent_dim=5, latent_embedding_dim=256, num_envs=4, frames=240)
+                 gru_size=64, action_embed_dim=32, reward_embed_dim=32, state_embed_dim=32, latent_dim=5,
+                 latent_embedding_dim=256, num_envs=4, frames=240)
     trainer = make_train(cfg)
     state = trainer.init(jax.random.PRNGKey(0))
     policy = state.params["params"]["policy"]
