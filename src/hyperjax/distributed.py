@@ -36,7 +36,7 @@ JOINED = "hyperjax: joined "  # the child's line once every process has joined (
 
 
 class DistributedError(RuntimeError):
-    """Distributed settings that cannot be used, or a peer process lost; the message is one line."""
+    """Distributed settings that cannot be used (arguments that do not go together); the message is one line."""
 
 
 @dataclass(frozen=True)

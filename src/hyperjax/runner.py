@@ -437,9 +437,9 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
     from hyperjax.metrics_log import MetricsLog
 
     writer = distributed.is_writer()
-    if writer:
-        _first_writes(out, experiment, config, members, start, loop["log_fn"])
     diverged = rundir.read_diverged(out, before_chunk=start.chunk)
+    if writer:
+        _first_writes(out, experiment, config, members, start, diverged, loop["log_fn"])
     log = MetricsLog(out, members.labels, keep_chunks=start.chunk, groups=members.lr_groups(),
                      frames_per_chunk=config.chunk_updates * config.steps_per_update,
                      evaluation=bool(config.eval_every), success=success, writes=writer,
@@ -452,9 +452,9 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
 
 
 def _first_writes(out: Path, experiment: str, config: Config, members: Members, start: _Start,
-                  log_fn: Callable[[str], None]) -> None:
+                  diverged: dict[str, int], log_fn: Callable[[str], None]) -> None:
     """Archive what the run replaces, set damaged checkpoints aside, write config.json (with the process count),
-    truncate diverged.json to the starting chunk."""
+    truncate diverged.json to `diverged`, its entries before the starting chunk."""
     if start.replaces:
         log_fn(f"moved the previous run in {out} to {rundir.archive(out)}")
     if start.damaged:
@@ -463,7 +463,7 @@ def _first_writes(out: Path, experiment: str, config: Config, members: Members, 
     if not start.chunk:
         rundir.write_config(out, experiment, members, config, processes=distributed.process_count())
     if (out / rundir.DIVERGED).exists():  # a resume drops what the chunks it replays will record again
-        rundir.write_diverged(out, rundir.read_diverged(out, before_chunk=start.chunk))
+        rundir.write_diverged(out, diverged)
 
 
 def _record_divergence(lp: _Loop, new: list[str]) -> str | None:
@@ -524,23 +524,19 @@ def _run_chunks(lp: _Loop) -> str | None:
     return None
 
 
-class _peers_watched:
+@contextlib.contextmanager
+def _peers_watched(chunk: int):
     """Around a step in which every process takes part: in a run over several processes, an error that a lost
     peer caused becomes PeerLost, naming it; any other error passes."""
-
-    def __init__(self, chunk: int):
-        self.chunk = chunk
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, kind, error, tb) -> bool:
-        if error is None or not isinstance(error, Exception) or distributed.process_count() == 1:
-            return False
-        gone = distributed.missing(self.chunk)
+    try:
+        yield
+    except Exception as error:
+        if distributed.process_count() == 1:
+            raise
+        gone = distributed.missing(chunk)
         if gone == []:  # every process is there: not a lost peer
-            return False
-        raise PeerLost(f"{distributed.lost_message(self.chunk, error, gone)}; the last checkpoint is intact") from None
+            raise
+        raise PeerLost(f"{distributed.lost_message(chunk, error, gone)}; the last checkpoint is intact") from None
 
 
 def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, devices: int) -> dict:
