@@ -31,7 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from hyperjax.agent import Agent, init_params, latent_size
-from hyperjax.config import SCHEMES, Config, ConfigError, EncoderConfig, PolicyConfig
+from hyperjax.config import SCHEMES, Config, ConfigError
 from hyperjax.networks.base import BASE_SIZES, base_shapes, layer_names
 from hyperjax.networks.film import film_generate
 from hyperjax.networks.hypernetwork import generate
@@ -368,9 +368,8 @@ def pca(x, k: int = 2) -> PCA:
 def init_generated(config: Config, key: jax.Array, n: int = 16, net: str = "actor"):
     """A freshly initialised policy of `config`: `n` embeddings from latents ~ N(0, I) (what the running
     normalisation gives the latent encoder) and the base parameters generated from them, leaves (n, ...)."""
-    config = config.validate()
-    trial = make_trial(config)
-    agent = Agent(EncoderConfig.of(config), PolicyConfig.of(config), trial.action_dim, trial.discrete)
+    trainer = make_train(config)
+    agent, trial = trainer.agent, trainer.trial
 
     @jax.jit
     def draw(key):

@@ -31,8 +31,8 @@ def embed_widths(config) -> tuple[int, int, int]:
 
 
 class TransitionGRU(nn.Module):
-    """The recurrent encoder: embed (a, r, s) (Linear -> ReLU each, widths `embed`; an action width of 0
-    leaves the action out, as the reference's `action_embedding_size` 0), then a GRU step.
+    """The recurrent encoder: embed (a, r, s) (Linear -> ReLU each, of `widths`; an action width of 0 leaves
+    the action out, as the reference's `action_embedding_size` 0), then a GRU step.
 
     `embed` has no recurrence, so a rollout embeds all `(T, B)` inputs at once and only the
     GRU cell runs inside the time scan."""

@@ -151,13 +151,13 @@ class VAE(nn.Module):
     discrete: bool
 
     def setup(self):
-        cfg = self.config
-        self.encoder = Encoder(cfg.gru_size, embed_widths(cfg), cfg.latent_dim)
+        cfg, widths = self.config, embed_widths(self.config)
+        self.encoder = Encoder(cfg.gru_size, widths, cfg.latent_dim)
         layers = DECODER_LAYERS[self.discrete]
         if cfg.decoder == "reward":
-            self.decoder = RewardDecoder(layers, embed_widths(cfg), condition_on_transition=not self.discrete)
+            self.decoder = RewardDecoder(layers, widths, condition_on_transition=not self.discrete)
         else:
-            self.decoder = StateDecoder(layers, embed_widths(cfg), self.obs_dim)
+            self.decoder = StateDecoder(layers, widths, self.obs_dim)
 
     def _action(self, action):
         return encode_action(action, self.action_dim, self.discrete)
