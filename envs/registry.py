@@ -16,7 +16,6 @@ valid names for an unknown one).
 
 from __future__ import annotations
 
-import functools
 import importlib
 import importlib.metadata
 from collections.abc import Callable
@@ -90,13 +89,14 @@ def make(name: str, **kwargs) -> Env:
     return env
 
 
-def _lazy(module: str, cls: str) -> Callable[..., Env]:
-    """A factory that imports its module on first use (keeps `import hyperjax_envs` free of MuJoCo)."""
+def _lazy(module: str, cls: str, **preset) -> Callable[..., Env]:
+    """A factory that imports its module on first use (keeps `import hyperjax_envs` free of MuJoCo); `preset`:
+    keyword arguments it passes unless the caller gives them."""
 
     def factory(**kwargs) -> Env:
         import importlib
 
-        return getattr(importlib.import_module(module), cls)(**kwargs)
+        return getattr(importlib.import_module(module), cls)(**{**preset, **kwargs})
 
     return factory
 
@@ -108,5 +108,4 @@ register("ant_dir", _lazy("hyperjax_envs.mujoco.ant_dir", "AntDir"))
 register("humanoid_dir", _lazy("hyperjax_envs.mujoco.humanoid_dir", "HumanoidDir"))
 # Meta-World ML1 Pick-Place on MJX (envs/metaworld/; the scene needs the `metaworld` extra)
 register("ml1_pick_place", _lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace"))
-register("ml1_pick_place_v2", functools.partial(_lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace"),
-                                                reward_version="v2"))  # Meta-World v2's reward
+register("ml1_pick_place_v2", _lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace", reward_version="v2"))

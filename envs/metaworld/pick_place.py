@@ -145,8 +145,8 @@ def _caging_v2(obj, tcp, pads, grip, obj_init_pos, init_tcp):
     metaworld 3.1.1), so that is what native Meta-World computes."""
     pad_margin, xz_margin, obj_radius = 0.05, 0.005, 0.015
     caging = []
-    for delta, pad_y in ((pads[0, 1] - obj[1], pads[0, 1]), (obj[1] - pads[1, 1], pads[1, 1])):
-        margin = jnp.abs(jnp.abs(obj[1] - pad_y) - pad_margin)
+    for delta in (pads[0, 1] - obj[1], obj[1] - pads[1, 1]):  # left pad, right pad to the puck, in y
+        margin = jnp.abs(jnp.abs(delta) - pad_margin)
         caging.append(shaping.tolerance(delta, obj_radius, pad_margin, margin))
     y_caging = shaping.hamacher(*caging)
     xz = np.array([0, 2])
