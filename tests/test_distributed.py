@@ -82,8 +82,8 @@ def test_two_processes_train_the_parameters_of_two_devices_with_process_0_the_on
     results = _finish(procs)
     assert [code for code, _, _ in results] == [0, 0], results
     assert "over 1 seed(s)" in results[0][1] and "grid_rl2: return" not in results[1][1]  # process 0 reports
-    p = _hyperjax([*RUN, *frames, "--out", str(runs["two_devices"])], devices=2)
-    assert p.wait(timeout=240) == 0, p.communicate()[1]
+    (code, _, err), = _finish([_hyperjax([*RUN, *frames, "--out", str(runs["two_devices"])], devices=2)])
+    assert code == 0, err
     config = json.loads((runs["two_processes"] / "config.json").read_text())
     summary = json.loads((runs["two_processes"] / "summary.json").read_text())
     assert config["processes"] == 2 and summary["processes"] == 2 and summary["devices"] == 2
@@ -128,6 +128,6 @@ def test_a_killed_process_is_reported_and_the_run_resumes_on_as_many_processes(t
     assert [c for c, _, _ in results] == [0, 0], results
     whole = _hyperjax([*RUN, *frames, "--out", str(tmp_path / "whole")], devices=2)
     one = _hyperjax([*RUN, *frames, "--out", str(tmp_path / "one_device")])
-    assert whole.wait(timeout=240) == 0 and one.wait(timeout=240) == 0
+    assert [c for c, _, _ in _finish([whole, one])] == [0, 0]
     assert _max_difference(_params(out), _params(tmp_path / "whole")) == 0.0
     assert _max_difference(_params(out), _params(tmp_path / "one_device")) < 1e-5
