@@ -4,6 +4,10 @@ The trial wrapper owns time: it counts steps, ends an episode at the env's `epis
 or when the env terminates, auto-resets the env within the same task, and only when the N-th
 episode ends does it resample the task (the trial boundary, `done=True`). With N > 1 the
 "episode just ended" flag is appended to the observation, as in VariBAD.
+
+The trainer acts on a batch of trials through `reset_batch` / `step_batch`: a `Trial` vmaps its
+single-trial functions; a `MixtureTrial` (an env with `members`, several task classes of different
+simulators, e.g. Meta-World ML10) gives each member a fixed block of the batch.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from hyperjax_envs.core import Env, TimeStep
 
 
@@ -63,6 +68,14 @@ class Trial:
         state = TrialState(env_state, task, jnp.int32(0), jnp.int32(0), key)
         return state, self._obs(obs, jnp.bool_(False))
 
+    def reset_batch(self, keys: jax.Array, tasks: Any = None):
+        """`len(keys)` fresh trials (of `tasks`, leaves `(n, ...)`, or of tasks drawn) -> (states, obs (n, ...))."""
+        return jax.vmap(self.reset)(keys) if tasks is None else jax.vmap(self.reset)(keys, tasks)
+
+    def step_batch(self, states, actions: jax.Array, resample_task: bool = True):
+        """Every trial of `states` one step -> (states, TimeStep with leaves `(n, ...)`)."""
+        return jax.vmap(lambda s, a: self.step(s, a, resample_task))(states, actions)
+
     def step(self, state: TrialState, action: jax.Array, resample_task: bool = True) -> tuple[TrialState, TimeStep]:
         key, k_step, k_task, k_reset = jax.random.split(state.key, 4)
         env_state, obs, reward, terminated = self.env.step(k_step, state.env_state, action)
@@ -89,3 +102,45 @@ class Trial:
             success=self.env.success(env_state) if hasattr(self.env, "success") else jnp.bool_(False),
         )
         return new_state, step
+
+
+@dataclass(frozen=True)
+class MixtureTrial(Trial):
+    """Trials of an env made of several task classes (`env.members`, Envs with equal observation and action
+    spaces and episode lengths) in one batch: of `n` trials, member k runs the k-th of `len(members)` contiguous
+    blocks (sizes differing by at most one), each block vmapped over its own member, so that one step costs one
+    simulator step per trial. The batch's state is the tuple of the members' batched `TrialState`s.
+
+    Fixing the class of each slot, instead of drawing a class per trial, runs every class on an equal share of
+    the batch (the expectation of a uniform class draw, without its variance); a class drawn per trial would
+    need every class's simulator evaluated for every trial under `vmap`."""
+
+    def blocks(self, n: int) -> list[int]:
+        k = len(self.env.members)
+        if n < k:
+            raise ValueError(f"a batch of {n} trials cannot hold the {k} task classes of {type(self.env).__name__}: "
+                             f"use at least {k} envs (and evaluation tasks)")
+        return [n // k + (i < n % k) for i in range(k)]
+
+    def _members(self):
+        return [Trial(m, self.n_episodes) for m in self.env.members]
+
+    def _split(self, x: jax.Array, n: int) -> list[jax.Array]:
+        edges = np.cumsum(self.blocks(n))[:-1]
+        return jax.tree.map(lambda leaf: jnp.split(leaf, edges), x)
+
+    def reset_batch(self, keys: jax.Array, tasks: Any = None):
+        if tasks is not None:
+            raise ValueError("a mixture of task classes draws its tasks itself; it takes no task list")
+        parts = [m.reset_batch(k) for m, k in zip(self._members(), self._split(keys, len(keys)), strict=True)]
+        return tuple(p[0] for p in parts), jnp.concatenate([p[1] for p in parts])
+
+    def step_batch(self, states, actions: jax.Array, resample_task: bool = True):
+        parts = [m.step_batch(s, a, resample_task)
+                 for m, s, a in zip(self._members(), states, self._split(actions, len(actions)), strict=True)]
+        return tuple(p[0] for p in parts), jax.tree.map(lambda *x: jnp.concatenate(x), *[p[1] for p in parts])
+
+
+def trial_of(env: Env, episodes_per_trial: int | None = None) -> Trial:
+    """The trial wrapper of `env`: a `MixtureTrial` for an env of several task classes (`members`)."""
+    return (MixtureTrial if hasattr(env, "members") else Trial)(env, episodes_per_trial)

@@ -75,7 +75,8 @@ def numpy_decoder(p, inputs: dict, out_dim):
 
 @pytest.mark.parametrize("discrete, decoder, subsample", [(True, "reward", False), (False, "reward", False),
                                                         (False, "state", False), (True, "reward", True),
-                                                        (False, "state", True)])
+                                                        (False, "state", True), (False, "reward+state", False),
+                                                        (False, "reward+state", True)])
 def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample):
     """The sums over (t, j) against a plain loop; with subsampling, over the drawn indices (with repeats)."""
     S, A, L, B, D = 3, 2, 5, 3, 2
@@ -99,9 +100,10 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample)
     mean, logvar = map(np.asarray, vae.apply(params, seq.action, seq.reward, seq.next_obs, method=VAE.posteriors))
     m = mean + np.exp(0.5 * logvar) * np.asarray(eps)
     kls = np.asarray(varibad.kl_terms(jnp.asarray(mean), jnp.asarray(logvar)))
-    p = jax.tree.map(np.asarray, params["params"]["decoder"])
+    p = jax.tree.map(np.asarray, params["params"]["decoder"])  # the reward decoder, or the state decoder alone
+    ps = p if decoder == "state" else jax.tree.map(np.asarray, params["params"].get("state_decoder"))
     relu = lambda x: np.maximum(x, 0)
-    emb = lambda layer, x: relu(x @ p[layer]["kernel"] + p[layer]["bias"])
+    emb = lambda layer, x, q=p: relu(x @ q[layer]["kernel"] + q[layer]["bias"])
     b_np = jax.tree.map(np.asarray, batch)
     if subsample:
         t_idx, j_idx = map(np.asarray, varibad.subsample_indices(cfg, key, jnp.asarray(lengths)))
@@ -116,11 +118,12 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample)
             for j in decodes:
                 a = np.eye(A)[b_np.action[b, j]] if discrete else b_np.action[b, j]
                 s, s_next, r = b_np.obs[b, j], b_np.next_obs[b, j], b_np.reward[b, j]
-                if decoder == "state":
-                    pred = numpy_decoder(p, {"latent": m[t, b], "state": emb("state_embed", s),
-                                             "action": emb("action_embed", a)}, S)
+                if decoder in ("state", "reward+state"):  # "reward+state": both NLLs summed
+                    pred = numpy_decoder(ps, {"latent": m[t, b], "state": emb("state_embed", s, ps),
+                                              "action": emb("action_embed", a, ps)}, S)
                     expected_rec += np.mean((pred - s_next) ** 2)
-                    continue
+                    if decoder == "state":
+                        continue
                 inputs = {"latent": m[t, b], "next_state": emb("state_embed", s_next)}
                 if not discrete:
                     inputs |= {"state": emb("state_embed", s), "action": emb("action_embed", a)}

@@ -68,7 +68,7 @@ class Config:
                              hi=65536)
     vae_lr: float = F(1e-3, "encoder", "VAE Adam learning rate", lo=0.0, hi=1.0, lo_open=True)
     kl_weight: float = F(0.01, "encoder", "weight of the ELBO's KL terms", lo=0.0, hi=1e6)
-    decoder: str = F("reward", "encoder", "what the VAE decodes", choices=("reward", "state"))
+    decoder: str = F("reward", "encoder", "what the VAE decodes", choices=("reward", "state", "reward+state"))
     reward_likelihood: str = F("auto", "encoder", "reward decoder; auto: Bernoulli (discrete tasks), Gaussian",
                                choices=("auto", "bernoulli", "gaussian"))
     vae_updates: int = F(3, "encoder", "VAE gradient steps per policy update", lo=0, hi=10**4)

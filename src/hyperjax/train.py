@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import optax
-from hyperjax_envs import Trial, TrialState, make
+from hyperjax_envs import Trial, TrialState, make, trial_of
 from jax.flatten_util import ravel_pytree
 
 from hyperjax.agent import Agent, StepInput, init_params
@@ -153,7 +153,7 @@ class Trainer:
         drawn from its distribution."""
         trial = trial or self.trial
         keys = jax.random.split(key, n)
-        trial_state, obs = jax.vmap(trial.reset)(keys) if tasks is None else jax.vmap(trial.reset)(keys, tasks)
+        trial_state, obs = trial.reset_batch(keys, tasks)
         prev_action = jnp.zeros((n,), jnp.int32) if self.trial.discrete else jnp.zeros((n, self.trial.action_dim))
         return EnvCarry(trial_state, obs, prev_action, jnp.zeros(n), jnp.ones(n, bool),
                         jnp.zeros((n, self.encoder.hidden_size)), jnp.zeros(n), jnp.zeros(n))
@@ -203,7 +203,7 @@ class Trainer:
         logp = dist.log_prob(actor_out, log_std, action, discrete)
         # the sampled action itself, unclipped, as VariBAD: the task charges its control cost on it and clamps
         # what the simulator sees; the encoder sees it too
-        trial_state, ts = jax.vmap(partial(trial.step, resample_task=learn))(env.trial_state, action)
+        trial_state, ts = trial.step_batch(env.trial_state, action, resample_task=learn)
         h = self.encoder.observe(encoder, h, action, ts.reward, ts.next_obs, ts.done)
         if learn:
             encoder = self.encoder.record(encoder, env.obs, action, ts.reward, ts.next_obs, ts.done)
@@ -382,7 +382,7 @@ class Trainer:
 
 
 def make_trial(config: Config) -> Trial:
-    return Trial(make(config.env), config.episodes_per_trial or None)
+    return trial_of(make(config.env), config.episodes_per_trial or None)
 
 
 def make_eval_trial(config: Config, trial: Trial) -> Trial | None:
@@ -395,7 +395,7 @@ def make_eval_trial(config: Config, trial: Trial) -> Trial | None:
         if not hasattr(env, "split"):
             raise ConfigError(f"invalid value for eval_split='test': the task {config.env!r} has no held-out split")
         env = make(config.env, split="test")
-    evaluation = Trial(env, config.eval_episodes or trial.n_episodes)
+    evaluation = trial_of(env, config.eval_episodes or trial.n_episodes)
     if evaluation.obs_dim != trial.obs_dim:
         raise ConfigError(f"invalid value for eval_episodes={config.eval_episodes}: trials of "
                           f"{evaluation.n_episodes} and {trial.n_episodes} episodes observe differently (the "

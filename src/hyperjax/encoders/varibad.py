@@ -10,6 +10,8 @@
                  input_action on)
              "state" (Walker): p(s_{j+1} | m, s_j, a_j), Gaussian, unit variance: squared error averaged
                  over state dimensions (the reference's "deterministic" state decoder)
+             "reward+state" (ML10): both decoders, their NLLs summed per transition (the reference's
+                 `decode_reward` and `decode_state` with both loss coefficients 1)
              Each input is embedded (Linear -> ReLU; `state_embed_dim`, `action_embed_dim`), then a ReLU MLP
              (`DECODER_LAYERS`).
              Every Linear layer of the VAE has PyTorch's default initialisation, as the reference's.
@@ -38,6 +40,7 @@ straddle rollouts and have any length (MuJoCo terminations end episodes early), 
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, NamedTuple
 
 import jax
@@ -154,10 +157,12 @@ class VAE(nn.Module):
         cfg, widths = self.config, embed_widths(self.config)
         self.encoder = Encoder(cfg.gru_size, widths, cfg.latent_dim)
         layers = DECODER_LAYERS[self.discrete]
-        if cfg.decoder == "reward":
-            self.decoder = RewardDecoder(layers, widths, condition_on_transition=not self.discrete)
-        else:
+        if cfg.decoder == "state":
             self.decoder = StateDecoder(layers, widths, self.obs_dim)
+        else:
+            self.decoder = RewardDecoder(layers, widths, condition_on_transition=not self.discrete)
+        if cfg.decoder == "reward+state":
+            self.state_decoder = StateDecoder(layers, widths, self.obs_dim)
 
     def _action(self, action):
         return encode_action(action, self.action_dim, self.discrete)
@@ -186,8 +191,12 @@ class VAE(nn.Module):
         return self.encoder.heads(jnp.concatenate([h0[None], hs], axis=0))
 
     def decode(self, m, obs, action, next_obs):
-        """The decoder's output for latents `m` and transitions, broadcast over leading axes."""
-        return self.decoder(m, obs, self._action(action), next_obs)
+        """The decoder's output for latents `m` and transitions, broadcast over leading axes; with
+        "reward+state" the pair (reward prediction, state prediction)."""
+        action = self._action(action)
+        if self.config.decoder == "reward+state":
+            return self.decoder(m, obs, action, next_obs), self.state_decoder(m, obs, action, next_obs)
+        return self.decoder(m, obs, action, next_obs)
 
     def __call__(self, h, action, reward, next_obs):  # for init: touches every parameter
         h = self.step(h, action, reward, next_obs)
@@ -213,6 +222,10 @@ def kl_terms(mean, logvar) -> jax.Array:
 
 def nll(config: EncoderConfig, discrete: bool, prediction, reward, next_obs) -> jax.Array:
     """Negative log-likelihood (up to constants) of each decoded transition, `(...)`."""
+    if config.decoder == "reward+state":
+        reward_part, state_part = prediction
+        return (nll(dataclasses.replace(config, decoder="reward"), discrete, reward_part, reward, next_obs)
+                + nll(dataclasses.replace(config, decoder="state"), discrete, state_part, reward, next_obs))
     if config.decoder == "state":
         return jnp.mean((prediction - next_obs) ** 2, axis=-1)
     if reward_likelihood(config, discrete) == "bernoulli":

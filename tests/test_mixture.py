@@ -1,0 +1,73 @@
+"""Mixtures of task classes (`MixtureTrial`, the ML10 batching): fixed blocks per class, each stepped by its own
+class exactly as a plain `Trial` would, and a short training through the trainer. Two Grid-World variants
+(goal rewards 1 and 5) stand in for Meta-World's classes, which need the metaworld extra."""
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hyperjax_envs import GridWorld, MixtureTrial, Trial, trial_of
+
+
+@dataclass(frozen=True)
+class TwoGrids:
+    """A mixture env: the grid with goal reward 1 and the grid with goal reward 5."""
+
+    split: str = "train"
+    obs_dim: int = 2
+    action_dim: int = 5
+    discrete: bool = True
+    episode_length: int = 15
+    episodes_per_trial: int = 2
+
+    @property
+    def members(self):
+        return (GridWorld(episodes_per_trial=2), GridWorld(episodes_per_trial=2, goal_reward=5.0))
+
+
+def test_blocks_divide_the_batch_and_refuse_too_few_slots():
+    trial = trial_of(TwoGrids())
+    assert isinstance(trial, MixtureTrial) and not isinstance(trial_of(GridWorld()), MixtureTrial)
+    assert trial.blocks(7) == [4, 3] and trial.blocks(2) == [1, 1]
+    with pytest.raises(ValueError, match="cannot hold the 2 task classes"):
+        trial.blocks(1)
+    with pytest.raises(ValueError, match="takes no task list"):
+        trial.reset_batch(jax.random.split(jax.random.key(0), 4), tasks=jnp.zeros(4))
+
+
+def test_each_block_steps_as_its_own_class():
+    mixture = trial_of(TwoGrids())
+    n = 7
+    keys = jax.random.split(jax.random.key(1), n)
+    states, obs = mixture.reset_batch(keys)
+    assert obs.shape == (n, mixture.obs_dim)
+    actions = jax.random.randint(jax.random.key(2), (40, n), 0, 5)
+    plain = [Trial(m, 2) for m in TwoGrids().members]
+    member_states = [p.reset_batch(k)[0] for p, k in zip(plain, (keys[:4], keys[4:]), strict=True)]
+    rewards = []
+    for a in actions:
+        states, ts = mixture.step_batch(states, a)
+        stepped = [p.step_batch(s, blk) for p, s, blk in zip(plain, member_states, (a[:4], a[4:]), strict=True)]
+        member_states = [s for s, _ in stepped]
+        for field in ("obs", "reward", "done", "episode_done", "next_obs"):
+            np.testing.assert_array_equal(getattr(ts, field),
+                                          np.concatenate([getattr(t, field) for _, t in stepped]))
+        rewards.append(ts.reward)
+    rewards = np.asarray(rewards)
+    # the second block's goal pays 5: whatever reaches a goal there is a multiple of 5, never 1
+    assert not np.any(np.isclose(rewards[:, 4:], 1.0)) and not np.any(np.isclose(rewards[:, :4], 5.0))
+
+
+def test_a_mixture_trains_through_the_trainer():
+    from hyperjax.config import Config
+    from hyperjax.train import make_train
+
+    cfg = Config(env="test_mixture:TwoGrids", encoder="rl2", gru_size=16, num_envs=6, num_minibatches=2,
+                 num_steps=30, frames=1800, eval_every=5, eval_tasks=4, eval_split="test")
+    trainer = make_train(cfg)
+    state, metrics = jax.jit(trainer.train)(jax.random.key(0))
+    assert np.all(np.isfinite(np.asarray(metrics["policy_loss"]))) and np.asarray(metrics["evals"]).sum() > 0
+    evaluation = trainer.evaluate(state)
+    assert evaluation["return"].shape == (4,)
