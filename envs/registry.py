@@ -26,6 +26,7 @@ from hyperjax_envs.grid_world import GridWorld
 ENTRY_POINT_GROUP = "hyperjax.envs"
 ENV_ATTRIBUTES = ("obs_dim", "action_dim", "discrete", "episode_length", "episodes_per_trial",
                   "sample_task", "reset", "step")
+MIXTURE_ATTRIBUTES = ("obs_dim", "action_dim", "discrete", "episode_length", "episodes_per_trial", "members")
 
 _REGISTRY: dict[str, Callable[[], Env]] = {"grid_world": GridWorld}
 
@@ -82,7 +83,8 @@ def resolve(name: str) -> Callable[..., Env]:
 
 def make(name: str, **kwargs) -> Env:
     env = resolve(name)(**kwargs)
-    missing = [a for a in ENV_ATTRIBUTES if not hasattr(env, a)]
+    required = MIXTURE_ATTRIBUTES if hasattr(env, "members") else ENV_ATTRIBUTES  # a mixture's members are Envs
+    missing = [a for a in required if not hasattr(env, a)]
     if missing:
         raise ValueError(f"environment {name!r} made a {type(env).__name__}, which is not an Env "
                          f"(envs/core.py): it lacks {', '.join(missing)}")
@@ -109,3 +111,4 @@ register("humanoid_dir", _lazy("hyperjax_envs.mujoco.humanoid_dir", "HumanoidDir
 # Meta-World ML1 Pick-Place on MJX (envs/metaworld/; the scene needs the `metaworld` extra)
 register("ml1_pick_place", _lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace"))
 register("ml1_pick_place_v2", _lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace", reward_version="v2"))
+register("ml10", _lazy("hyperjax_envs.metaworld.ml10", "ML10"))

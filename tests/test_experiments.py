@@ -71,3 +71,21 @@ def test_large_batch_preset_keeps_the_reference_minibatch_size_in_samples():
         apply_overrides(experiments.get("cheetah_dir_bias+large_batch"), ["num_envs=200"])
     with pytest.raises(ConfigError, match="unknown preset"):
         experiments.get("ant_dir_bias+huge")
+
+
+def test_ml10_rows_follow_the_references_config_and_share_the_batch_equally_among_classes():
+    """The six ML10 rows of Table 2 (jacooba/hyper `config/metaworld/args_ml10_varibad.py`): 1e8 frames, 8 x 600
+    frames per update, 2 episodes per trial, GRU 128, latent 5, rewards and states decoded; every one of the
+    10 training classes gets as many envs as every other, and every held-out class as many evaluation trials."""
+    from hyperjax_envs.metaworld.ml10 import ML10
+
+    registry = experiments.registry()
+    for encoder in ("", "rl2_"):
+        for method in ("standard", "hfi", "bias"):
+            c = registry[f"ml10_{encoder}{method}"]
+            episodes = c.episodes_per_trial or ML10().episodes_per_trial
+            assert (c.env, c.frames, c.steps_per_update, episodes) == ("ml10", 10**8, 8 * 600, 2)
+            assert (c.gru_size, c.encoder == ("rl2" if encoder else "varibad"), c.eval_split) == (128, True, "test")
+            assert c.num_envs % 10 == 0 and c.eval_tasks % 5 == 0
+            if not encoder:
+                assert (c.latent_dim, c.decoder) == (5, "reward+state")

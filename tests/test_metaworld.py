@@ -45,7 +45,7 @@ def test_task_variations_equal_metaworld_ml1(seed):
 
 def test_quat_from_matrix_matches_scipy():
     import jax
-    from hyperjax_envs.metaworld.pick_place import quat_from_matrix
+    from hyperjax_envs.metaworld.sawyer import quat_from_matrix
     from scipy.spatial.transform import Rotation
 
     rots = Rotation.random(200, random_state=0)

@@ -50,6 +50,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from hyperjax_envs.metaworld import scene, shaping, tasks
+from hyperjax_envs.metaworld.sawyer import quat_from_matrix
 from hyperjax_envs.mujoco import base  # noqa: F401  (CPU Cholesky lowering for MJX)
 from mujoco import mjx
 
@@ -115,25 +116,6 @@ def _compiled(*model_args) -> _Compiled:
     f32 = lambda x: np.array(x, np.float32)  # noqa: E731
     return _Compiled(mx, data0, f32(d.qpos), f32(d.qvel), f32(d.qacc_warmstart), f32(d.mocap_pos[0]), f32(init_tcp),
                      ids)
-
-
-def quat_from_matrix(m: jax.Array) -> jax.Array:
-    """(3, 3) rotation matrix -> (4,) unit quaternion (x, y, z, w), with scipy's
-    `Rotation.from_matrix(m).as_quat()` branch choice and sign."""
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    decision = jnp.stack([m[0, 0], m[1, 1], m[2, 2], tr])
-    cands = []
-    for i in range(3):
-        j, k = (i + 1) % 3, (i + 2) % 3
-        q = [None] * 4
-        q[i] = 1.0 - tr + 2.0 * m[i, i]
-        q[j] = m[j, i] + m[i, j]
-        q[k] = m[k, i] + m[i, k]
-        q[3] = m[k, j] - m[j, k]
-        cands.append(jnp.stack(q))
-    cands.append(jnp.stack([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1], 1.0 + tr]))
-    q = jnp.stack(cands)[jnp.argmax(decision)]
-    return q / jnp.linalg.norm(q)
 
 
 def _caging_v2(obj, tcp, pads, grip, obj_init_pos, init_tcp):

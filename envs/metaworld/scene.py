@@ -41,13 +41,13 @@ FRAME_SKIP = 5
 HAND_RESET_STEPS = 50
 
 
-def scene_path() -> str:
-    """Path of the pick-place MJCF inside the installed metaworld package (ImportError without it).
+def scene_path(name: str = SCENE) -> str:
+    """Path of an MJCF (default pick-place's) inside the installed metaworld package (ImportError without it).
     Located with `importlib.util.find_spec`, which does not import (run) the package."""
     found = importlib.util.find_spec("metaworld")
     if found is None or not found.submodule_search_locations:
-        raise ImportError("ml1_pick_place needs the scene of the `metaworld` package: run `make metaworld`")
-    return os.path.join(found.submodule_search_locations[0], "assets", SCENE)
+        raise ImportError("the Meta-World tasks need the scenes of the `metaworld` package: run `make metaworld`")
+    return os.path.join(found.submodule_search_locations[0], "assets", name)
 
 
 def _fix_welds(m: mujoco.MjModel) -> mujoco.MjModel:
@@ -57,9 +57,61 @@ def _fix_welds(m: mujoco.MjModel) -> mujoco.MjModel:
     return m
 
 
-def native_model() -> mujoco.MjModel:
-    """The scene exactly as native Meta-World compiles it (plus the weld fix)."""
-    return _fix_welds(mujoco.MjModel.from_xml_path(scene_path()))
+def native_model(name: str = SCENE) -> mujoco.MjModel:
+    """A scene exactly as native Meta-World compiles it (plus the weld fix)."""
+    return _fix_welds(mujoco.MjModel.from_xml_path(scene_path(name)))
+
+
+def _prism(spec: mujoco.MjSpec, cylinder, sides: int, name: str):
+    """A massless convex `sides`-gon prism inscribed in `cylinder`, colliding as it did (same pose, friction,
+    condim, solref, solimp, margin, contact bits); the cylinder keeps its mass and inertia and stops colliding."""
+    r, h = float(cylinder.size[0]), float(cylinder.size[1])
+    ang = 2.0 * np.pi * np.arange(sides) / sides
+    ring = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1)
+    verts = np.concatenate([np.hstack([ring, np.full((sides, 1), -h)]), np.hstack([ring, np.full((sides, 1), h)])])
+    mesh = spec.add_mesh()
+    mesh.name = f"{name}_mesh"
+    mesh.uservert = verts.ravel().tolist()
+    prism = cylinder.parent.add_geom()
+    prism.name = name
+    prism.type = mujoco.mjtGeom.mjGEOM_MESH
+    prism.meshname = mesh.name
+    prism.pos, prism.quat = cylinder.pos, cylinder.quat
+    prism.friction, prism.condim = cylinder.friction, cylinder.condim
+    prism.solref, prism.solimp, prism.margin = cylinder.solref, cylinder.solimp, cylinder.margin
+    prism.contype, prism.conaffinity = cylinder.contype, cylinder.conaffinity
+    prism.mass = 0.0
+    prism.group = 3
+    cylinder.contype = cylinder.conaffinity = 0
+    return prism
+
+
+def _hand_mesh_off(m: mujoco.MjModel) -> None:
+    hand = m.body("right_hand").id
+    for g in range(m.ngeom):
+        if m.geom_bodyid[g] == hand and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            m.geom_contype[g] = m.geom_conaffinity[g] = 0
+
+
+@functools.cache
+def mjx_scene(name: str, hand_mesh_collision: bool = False, iterations: int = 50, ls_iterations: int = 50,
+              cylinder_sides: int = 16) -> mujoco.MjModel:
+    """Any Sawyer scene made MJX-collidable by the same three edits as pick-place's (module docstring): every
+    colliding cylinder collides as an inscribed `cylinder_sides`-gon prism (named `<geom or body>_prism<i>`),
+    the finger boxes' contact margins are 0 (MJX has no margin for mesh pairs), and the hand mesh collides
+    only if `hand_mesh_collision`. No pair is excluded. Cached: treat the result as read-only."""
+    spec = mujoco.MjSpec.from_file(scene_path(f"sawyer_xyz/{name}"))
+    cylinders = [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_CYLINDER and (g.contype or g.conaffinity)]
+    for i, g in enumerate(cylinders):
+        _prism(spec, g, cylinder_sides, f"{g.name or g.parent.name}_prism{i}")
+    for finger in FINGER_BOXES:
+        spec.geom(finger).margin = 0.0
+    m = _fix_welds(spec.compile())
+    if not hand_mesh_collision:
+        _hand_mesh_off(m)
+    m.opt.iterations = iterations
+    m.opt.ls_iterations = ls_iterations
+    return m
 
 
 @functools.cache
@@ -73,26 +125,7 @@ def mjx_model(
 ) -> mujoco.MjModel:
     """The scene with MJX-collidable geoms (module docstring). Cached: treat the result as read-only."""
     spec = mujoco.MjSpec.from_file(scene_path())
-    puck = spec.geom("objGeom")
-    r, h = float(puck.size[0]), float(puck.size[1])
-    ang = 2.0 * np.pi * np.arange(puck_sides) / puck_sides
-    ring = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1)
-    verts = np.concatenate(
-        [np.hstack([ring, np.full((puck_sides, 1), -h)]), np.hstack([ring, np.full((puck_sides, 1), h)])]
-    )
-    mesh = spec.add_mesh()
-    mesh.name = "obj_prism"
-    mesh.uservert = verts.ravel().tolist()
-    prism = spec.body("obj").add_geom()
-    prism.name = "objGeom_prism"
-    prism.type = mujoco.mjtGeom.mjGEOM_MESH
-    prism.meshname = "obj_prism"
-    prism.pos, prism.quat = puck.pos, puck.quat
-    prism.friction, prism.condim = puck.friction, puck.condim
-    prism.solref, prism.solimp, prism.margin = puck.solref, puck.solimp, puck.margin
-    prism.mass = 0.0
-    prism.group = 3
-    puck.contype = puck.conaffinity = 0
+    _prism(spec, spec.geom("objGeom"), puck_sides, "objGeom_prism")
     for name in FINGER_BOXES:
         spec.geom(name).margin = 0.0
     # pairs that never touched in native scripted and random-action runs (floor under the table,
@@ -108,17 +141,14 @@ def mjx_model(
         ex.bodyname1, ex.bodyname2 = b1, b2
     m = _fix_welds(spec.compile())
     if not hand_mesh_collision:
-        hand = m.body("right_hand").id
-        for g in range(m.ngeom):
-            if m.geom_bodyid[g] == hand and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-                m.geom_contype[g] = m.geom_conaffinity[g] = 0
+        _hand_mesh_off(m)
     m.opt.iterations = iterations
     m.opt.ls_iterations = ls_iterations
     return m
 
 
-def hand_reset(m: mujoco.MjModel) -> mujoco.MjData:
-    """Meta-World's `_reset_hand` from `mj_resetData`: 50 x (mocap to the initial hand position,
+def hand_reset(m: mujoco.MjModel, hand_init: np.ndarray = HAND_INIT_POS) -> mujoco.MjData:
+    """Meta-World's `_reset_hand` from `mj_resetData`: 50 x (mocap to the initial hand position `hand_init`,
     gripper opened, 5 MuJoCo steps). It does not depend on the task; the object rests at its
     compiled position meanwhile. Returns the Data right after the last `mj_step` (kinematics one
     substep behind, as Meta-World reads `init_tcp` there)."""
@@ -126,7 +156,7 @@ def hand_reset(m: mujoco.MjModel) -> mujoco.MjData:
     mujoco.mj_resetData(m, d)
     mocap = m.body_mocapid[m.body("mocap").id]
     for _ in range(HAND_RESET_STEPS):
-        d.mocap_pos[mocap] = HAND_INIT_POS
+        d.mocap_pos[mocap] = hand_init
         d.mocap_quat[mocap] = MOCAP_QUAT
         d.ctrl[:] = [-1.0, 1.0]
         mujoco.mj_step(m, d, nstep=FRAME_SKIP)

@@ -1,4 +1,4 @@
-"""ML1's 50 train and 50 test task variations, by Meta-World's own sampling rule (no metaworld import).
+"""ML1 and ML10 task variations, by Meta-World's own sampling rules (no metaworld import).
 
 `metaworld.ML1(env_name, seed)` seeds NumPy's global generator with `seed` (train) and `seed + 1`
 (test), then calls `env.reset()` 50 times and keeps each reset's random vector. One `reset()` runs
@@ -40,4 +40,33 @@ def ml1_rand_vecs(seed: int, split: str) -> np.ndarray:
         vecs.append(_reset_model_draw(rng, PICK_PLACE_LOW, PICK_PLACE_HIGH))
     out = np.stack(vecs)
     out.setflags(write=False)
+    return out
+
+
+ML10_TRAIN = ("reach-v3", "push-v3", "pick-place-v3", "door-open-v3", "drawer-close-v3", "button-press-topdown-v3",
+              "peg-insert-side-v3", "window-open-v3", "sweep-v3", "basketball-v3")
+ML10_TEST = ("drawer-open-v3", "door-close-v3", "shelf-place-v3", "sweep-into-v3", "lever-pull-v3")
+
+
+@functools.cache
+def ml10_rand_vecs(seed: int, split: str) -> dict:
+    """{env name: (50, n) float64 task vectors} of `metaworld.ML10(seed)`'s train or test classes.
+
+    `ML10` seeds NumPy's global generator with `seed` once, then for each class in order (train and test
+    separately, both from `seed`) keeps the vector of each of 50 `reset()`s, each running the class's
+    `reset_model` draw twice (`Family.draw`)."""
+    from hyperjax_envs.metaworld.families import FAMILIES
+
+    if split not in ("train", "test"):
+        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+    rng = np.random.RandomState(seed)
+    out = {}
+    for name in ML10_TRAIN if split == "train" else ML10_TEST:
+        family = FAMILIES[name]
+        vecs = []
+        for _ in range(N_TASKS):
+            family.draw(rng)
+            vecs.append(family.draw(rng))
+        out[name] = np.stack(vecs)
+        out[name].setflags(write=False)
     return out

@@ -1,0 +1,116 @@
+"""ML10's task classes (`envs/metaworld/families/`) against native Meta-World, on native Meta-World's own
+states: task vectors, observed objects, reset constants, v2 rewards and success under scripted and random
+actions. All need native Meta-World (`make metaworld`) and skip without it; the MJX envs' physics against
+native is `test_metaworld_ml10_mjx.py`'s.
+"""
+
+import functools
+
+import numpy as np
+import pytest
+from hyperjax_envs.metaworld import native, tasks
+from hyperjax_envs.metaworld.families import FAMILIES
+
+pytestmark = pytest.mark.skipif(not native.available(), reason="native Meta-World is not installed (make metaworld)")
+
+SEED = 0
+CLASSES = [(n, "train") for n in tasks.ML10_TRAIN] + [(n, "test") for n in tasks.ML10_TEST]
+IMPLEMENTED = [c for c in CLASSES if c[0] in FAMILIES]
+
+
+@functools.cache
+def ml10(seed: int = SEED):
+    import metaworld
+
+    native.apply_compat()
+    return metaworld.ML10(seed=seed)
+
+
+def native_env(name: str, split: str, index: int):
+    """The native env of class `name` set to its `index`-th task of ML10(SEED)'s `split`, reset."""
+    bench = ml10()
+    classes = bench.train_classes if split == "train" else bench.test_classes
+    class_tasks = [t for t in (bench.train_tasks if split == "train" else bench.test_tasks) if t.env_name == name]
+    env = classes[name]()
+    env.set_task(class_tasks[index])
+    obs, _ = env.reset()
+    return env, obs, native.task_rand_vecs(class_tasks)
+
+
+def scripted_policy(name: str):
+    import metaworld.policies as policies
+
+    title = "".join(part.capitalize() for part in name.removesuffix("-v3").replace("insert", "insertion").split("-"))
+    return getattr(policies, f"Sawyer{title}V3Policy")()
+
+
+def test_ml10_task_vectors_equal_metaworlds():
+    if len(IMPLEMENTED) < len(CLASSES):
+        pytest.skip("not every ML10 class is implemented yet")
+    bench = ml10()
+    for split, mw_tasks in (("train", bench.train_tasks), ("test", bench.test_tasks)):
+        ours = tasks.ml10_rand_vecs(SEED, split)
+        for name, vecs in ours.items():
+            native_vecs = native.task_rand_vecs([t for t in mw_tasks if t.env_name == name])
+            np.testing.assert_array_equal(vecs, native_vecs, err_msg=name)
+
+
+@pytest.mark.parametrize("name,split", IMPLEMENTED)
+def test_family_draws_as_native_reset(name, split):
+    """From one generator state, two `Family.draw`s give the vector a native `reset()` leaves (its two
+    `reset_model` calls), and leave the generator where native leaves it."""
+    env, _, _ = native_env(name, split, 0)
+    env._freeze_rand_vec = False
+    for seed in (1, 2, 3):
+        np.random.seed(seed)
+        env.reset()
+        rng = np.random.RandomState(seed)
+        FAMILIES[name].draw(rng)
+        np.testing.assert_array_equal(FAMILIES[name].draw(rng), env._last_rand_vec)
+        assert rng.uniform() == np.random.uniform()
+
+
+@pytest.mark.parametrize("name,split", IMPLEMENTED)
+def test_family_matches_native_on_native_states(name, split):
+    """Per class, on 3 tasks: the observed objects, the reset constants' targets, and each step's reward and
+    success under the scripted policy (fed the hidden goal) then random actions, computed by the family on
+    native Meta-World's data, equal native Meta-World's. The family computes in float64 here (the MJX envs
+    run it in float32), so that the formulas are checked to 1e-6."""
+    import jax
+    family = FAMILIES[name]
+    rng = np.random.default_rng(0)
+    successes = 0
+    with jax.enable_x64(True):
+        for index in (0, 17, 33):
+            successes += _run_task(family, name, split, index, rng)
+    assert successes >= 1, "the scripted policy never succeeded: the comparison never reached the success branch"
+
+
+def _run_task(family, name, split, index, rng) -> bool:
+    """One task: the checks of the test above; True when the scripted policy solved it."""
+    from hyperjax_envs.metaworld.sawyer import Ids
+
+    env, obs, vecs = native_env(name, split, index)
+    ids = Ids.of(env.model)
+    np.testing.assert_allclose(np.asarray(family.objects(env.data, ids)), obs[4:18], atol=1e-6)
+    # copied: indexing native data gives views that the next step would overwrite
+    k = {key: np.array(v) for key, v in family.constants(env.data, vecs[index], ids, env.init_tcp).items()}
+    if "target" in k:
+        np.testing.assert_allclose(np.asarray(k["target"]), env._target_pos, atol=1e-6)
+    if "obj_init" in k:
+        np.testing.assert_allclose(np.asarray(k["obj_init"]), env.obj_init_pos, atol=1e-6)
+    policy = scripted_policy(name)
+    solved = False
+    for t in range(160):
+        if t < 120:
+            seen = np.array(obs)
+            seen[-3:] = env._target_pos
+            action = np.clip(policy.get_action(seen), -1, 1)
+        else:
+            action = rng.uniform(-1, 1, 4)
+        obs, reward, _, _, info = env.step(action)
+        ours, success = family.reward(env.data, obs, action, k, ids, env.init_tcp)
+        np.testing.assert_allclose(float(ours), reward, rtol=1e-6, atol=1e-6, err_msg=f"task {index} step {t}")
+        assert bool(success) == bool(info["success"]), f"task {index} step {t}"
+        solved |= bool(info["success"])
+    return solved

@@ -1,0 +1,94 @@
+"""ML10's MJX envs (`sawyer.Sawyer` per class) against native Meta-World: resets, and the same action sequences
+replayed open loop (the native scripted policy's, then uniform random ones). Slow (each class compiles its own
+MJX scene) and they need native Meta-World (`make metaworld`), so CI skips them; run one class with
+`pytest tests/test_metaworld_ml10_mjx.py -m slow -k reach`.
+"""
+
+import numpy as np
+import pytest
+from hyperjax_envs.metaworld import native
+from hyperjax_envs.metaworld.families import FAMILIES
+from test_metaworld_ml10 import IMPLEMENTED, native_env, scripted_policy
+
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not native.available(), reason="native Meta-World is not installed (make metaworld)")]
+
+# the pick-place port's tolerances (tests/test_metaworld.py), by observation part: hand, gripper opening, and
+# the first object's position and quaternion
+OBS_TOLERANCE = {"hand": (slice(0, 3), 2e-3), "gripper": (slice(3, 4), 3e-2), "object": (slice(4, 7), 3e-3),
+                 "object_quat": (slice(7, 11), 6e-2)}
+TASKS = (0, 17)
+STEPS = 60
+
+
+def mjx_env(name: str, split: str):
+    from hyperjax_envs.metaworld import tasks
+    from hyperjax_envs.metaworld.sawyer import Sawyer
+
+    vecs = tasks.ml10_rand_vecs(0, split)[name]
+    return Sawyer(FAMILIES[name], tuple(map(tuple, vecs.tolist())))
+
+
+@pytest.mark.parametrize("name,split", IMPLEMENTED)
+def test_mjx_reset_matches_native(name, split):
+    import jax
+
+    ours = mjx_env(name, split)
+    idx = np.array(TASKS)
+    _, obs = jax.jit(jax.vmap(ours.reset))(jax.random.split(jax.random.key(0), len(idx)), jax.vmap(ours.task)(idx))
+    for k, i in enumerate(idx):
+        _, nobs, _ = native_env(name, split, int(i))
+        np.testing.assert_allclose(np.asarray(obs[k]), nobs, atol=5e-4, err_msg=f"task {i}")
+        np.testing.assert_allclose(np.asarray(obs[k])[:4], nobs[:4], atol=2e-5, err_msg=f"task {i}")
+    assert np.all(np.asarray(obs)[:, -3:] == 0)  # goal hidden
+
+
+@pytest.mark.parametrize("name,split", IMPLEMENTED)
+def test_mjx_steps_match_native(name, split):
+    """Task 0 under the scripted policy's actions, task 17 under random actions, replayed through MJX: per step
+    the observation parts within `OBS_TOLERANCE` and the reward within 2% of the episode's largest |reward|; the
+    episode's outcome (success at some step, the paper's metric) equal, and the first success within 2 steps of
+    native's (a trajectory within the tolerances may cross the success threshold a step earlier or later)."""
+    import jax
+    import jax.numpy as jnp
+
+    ours = mjx_env(name, split)
+    rng = np.random.default_rng(0)
+    actions, n_obs, n_rew, n_succ = [], [], [], []
+    for kind, i in zip(("scripted", "random"), TASKS, strict=True):
+        env, obs, _ = native_env(name, split, i)
+        policy = scripted_policy(name)
+        acts, os_, rs, ss = [], [], [], []
+        for _ in range(STEPS):
+            seen = np.array(obs)
+            seen[-3:] = env._target_pos
+            a = np.clip(policy.get_action(seen), -1, 1) if kind == "scripted" else rng.uniform(-1, 1, 4)
+            obs, r, _, _, info = env.step(a)
+            acts.append(a), os_.append(obs), rs.append(r), ss.append(info["success"] > 0)
+        actions.append(acts), n_obs.append(os_), n_rew.append(rs), n_succ.append(ss)
+    actions = jnp.asarray(np.array(actions, np.float32)).swapaxes(0, 1)  # (T, B, 4)
+
+    @jax.jit
+    def rollout(actions):
+        keys = jax.random.split(jax.random.key(0), len(TASKS))
+        state, _ = jax.vmap(ours.reset)(keys, jax.vmap(ours.task)(jnp.array(TASKS)))
+
+        def body(s, a):
+            s, o, r, _ = jax.vmap(ours.step)(keys, s, a)
+            return s, (o, r, jax.vmap(ours.success)(s))
+
+        return jax.lax.scan(body, state, actions)[1]
+
+    obs, rew, succ = (np.asarray(x).swapaxes(0, 1) for x in rollout(actions))
+    n_obs, n_rew = np.array(n_obs), np.array(n_rew)
+    for part, (sl, tol) in OBS_TOLERANCE.items():
+        for frame in (0, 18):
+            cols = slice(sl.start + frame, sl.stop + frame)
+            np.testing.assert_allclose(obs[..., cols], n_obs[..., cols], atol=tol, err_msg=part)
+    for c, kind in enumerate(("scripted", "random")):
+        np.testing.assert_allclose(rew[c], n_rew[c], atol=0.02 * np.abs(n_rew[c]).max(), err_msg=kind)
+    n_succ = np.array(n_succ)
+    np.testing.assert_array_equal(succ.any(axis=1), n_succ.any(axis=1))
+    for c in np.flatnonzero(n_succ.any(axis=1)):
+        first, native_first = int(np.argmax(succ[c])), int(np.argmax(n_succ[c]))
+        assert abs(first - native_first) <= 2, (c, first, native_first)
