@@ -54,6 +54,11 @@ class Trial:
     def max_trial_length(self) -> int:
         return self.n_episodes * self.env.episode_length
 
+    @property
+    def has_success(self) -> bool:
+        """Whether the task has a success criterion (`Env.success`)."""
+        return hasattr(self.env, "success")
+
     def _obs(self, obs: jax.Array, episode_done: jax.Array) -> jax.Array:
         if self.n_episodes > 1:
             obs = jnp.concatenate([obs, episode_done.astype(obs.dtype)[None]])
@@ -114,6 +119,10 @@ class MixtureTrial(Trial):
     Fixing the class of each slot, instead of drawing a class per trial, runs every class on an equal share of
     the batch (the expectation of a uniform class draw, without its variance); a class drawn per trial would
     need every class's simulator evaluated for every trial under `vmap`."""
+
+    @property
+    def has_success(self) -> bool:
+        return all(hasattr(m, "success") for m in self.env.members)
 
     def blocks(self, n: int) -> list[int]:
         k = len(self.env.members)

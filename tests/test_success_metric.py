@@ -1,6 +1,7 @@
 """Meta-test success, as Table 2 reports it: evaluation on a task's held-out split, the fraction of evaluation
 episodes in which its success criterion held at some step, summary.json's `success_*` and `hyperjax report`'s
-Table 2 — on a Grid-World with a success criterion and a train/test split of its goals."""
+Table 2, and the same evaluation on training tasks beside it — on a Grid-World with a success criterion and a
+train/test split of its goals."""
 
 from dataclasses import dataclass
 
@@ -58,6 +59,13 @@ def test_evaluation_uses_the_held_out_split_and_counts_solved_episodes():
     y = np.minimum(np.arange(1, 16), 4)
     want = [3 * np.sum(np.where((gx == 0) & (y == gy), 1.0, -0.1)) for gx, gy in goals]  # 3 episodes
     np.testing.assert_allclose(np.asarray(result["return"]), want, rtol=1e-5)
+    # the same evaluation on training tasks (logged beside it): "up" solves the training goals of column 0
+    assert trainer.train_eval_trial.env.split == "train" and trainer.train_eval_trial.n_episodes == 3
+    on_train = jax.jit(lambda s: trainer.evaluate(s, trial=trainer.train_eval_trial))(state._replace(params=params))
+    goals = np.asarray(trainer.reset_envs(k_reset, CFG.eval_tasks, trial=trainer.train_eval_trial)
+                       .trial_state.task.goal)
+    assert {tuple(g) for g in goals} <= {tuple(g) for g in TRAIN_GOALS}
+    np.testing.assert_array_equal(np.asarray(on_train["success"]), (goals[:, 0] == 0).astype(np.float32))
 
 
 def test_a_task_without_a_split_refuses_test_evaluation():
@@ -72,8 +80,10 @@ def test_success_reaches_metrics_summary_and_table2(tmp_path, monkeypatch):
     monkeypatch.setitem(report.TABLE2_TITLES, "split_grid", "Split Grid")
     summary = run("split_grid_standard", CFG, 2, tmp_path / "split_grid_standard", progress=False)
     assert set(summary["success_per_member"]) == {"seed_0", "seed_1"}
-    assert 0.0 <= summary["success_mean"] <= 1.0
+    assert 0.0 <= summary["success_mean"] <= 1.0 and 0.0 <= summary["train_tasks_success_mean"] <= 1.0
+    assert set(summary["train_tasks_success_per_member"]) == {"seed_0", "seed_1"}
     header = (tmp_path / "split_grid_standard" / "metrics.csv").read_text().splitlines()[0].split(",")
-    assert {"eval_success_mean", "eval_success_seed_0", "eval_success_seed_1"} <= set(header)
+    assert {"eval_success_mean", "eval_success_seed_0", "eval_success_seed_1", "eval_train_success_mean",
+            "eval_train_return_seed_1"} <= set(header)
     md = table2(load_runs(tmp_path))
     assert "Split Grid (ours)" in md and "50.0 ± 5.0" in md and "Standard" in md

@@ -63,20 +63,25 @@ class MetricsLog:
     or index list}, e.g. one per learning rate of a sweep) adds each one's aggregate over the group's members
     as columns `<metric>_<name>`. With `evaluation`, the evaluation return per member and its mean and s.e.
     (`eval_return_*`) follow the training return's columns, and with `success` too the fraction of evaluation
-    episodes solved (`eval_success_*`). `frames (C,)` and `series[name] (C, members)` for each of `returns`,
-    `eval_returns`, `eval_success` hold every logged row, kept and new. TensorBoard events of chunks >=
+    episodes solved (`eval_success_*`); with `train_evaluation` (held-out evaluation tasks) the same evaluation
+    on training tasks (`eval_train_return_*`, `eval_train_success_*`). `frames (C,)` and `series[name]
+    (C, members)` for each of `returns`, `eval_returns`, `eval_success`, ... hold every logged row, kept and
+    new. TensorBoard events of chunks >=
     `keep_chunks` are purged (tensorboard's purge_step). With `writes=False` (the processes other than 0 of a run
     over several processes) the rows are kept in memory only."""
 
     def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
                  groups: dict[str, slice | list[int]] | None = None, frames_per_chunk: int = 1,
-                 evaluation: bool = False, success: bool = False, wandb=None, writes: bool = True):
+                 evaluation: bool = False, success: bool = False, train_evaluation: bool = False, wandb=None,
+                 writes: bool = True):
         self.groups = groups or {}
         self.labels = labels
         self.evaluation = evaluation
         # the per-member series: column prefix of each (`<prefix>_mean`, `_se`, `_<member label>`)
         self.prefixes = {"returns": "return", **({"eval_returns": "eval_return"} if evaluation else {}),
-                         **({"eval_success": "eval_success"} if evaluation and success else {})}
+                         **({"eval_success": "eval_success"} if evaluation and success else {}),
+                         **({"eval_train_returns": "eval_train_return"} if train_evaluation else {}),
+                         **({"eval_train_success": "eval_train_success"} if train_evaluation and success else {})}
         self.metric_columns = list(AGGREGATES) + [f"{k}_{g}" for g in self.groups for k in AGGREGATES]
         per_member = [f"{p}_{x}" for p in self.prefixes.values() for x in ("mean", "se", *labels)]
         self.columns = ["chunk", "frames", *per_member, *self.metric_columns, "env_steps_per_second", "train_seconds"]
@@ -120,7 +125,7 @@ class MetricsLog:
 
     def write(self, *, chunk: int, frames: int, returns: np.ndarray, metrics: dict, sps: float,
               train_seconds: float, **evaluation: np.ndarray) -> float:
-        """Log one chunk (`evaluation`: `eval_returns=`, `eval_success=` per member where the log has them);
+        """Log one chunk (`evaluation`: `eval_returns=`, `eval_success=`, ... per member where the log has them);
         returns its mean over members of the evaluation return where the log has it, else of the training
         return (NaN where there is none this chunk)."""
         given = {"returns": returns, **evaluation}

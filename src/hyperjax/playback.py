@@ -42,7 +42,7 @@ def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0, test:
     keys = jnp.stack([jax.random.PRNGKey(seed)] * run.members.size)
     evaluate = jax.jit(jax.vmap(partial(trainer.evaluate, tasks=tasks, greedy=greedy)))
     result = jax.device_get(evaluate(run.state, keys))  # (members, tasks) each
-    with_success = hasattr((trainer.eval_trial or trainer.trial).env, "success")
+    with_success = (trainer.eval_trial or trainer.trial).has_success
     members = {}
     for i, label in enumerate(run.labels):
         r = np.asarray(result["return"][i])

@@ -36,7 +36,8 @@ from hyperjax.metrics_log import curve_points, mean_se
 from hyperjax.rundir import Members, RunDirError, read_config, read_metrics  # noqa: F401  (analysis.py imports them from here)
 from hyperjax.train import METRIC_KEYS, make_train
 
-EVAL_SERIES = {"eval_returns": "eval_return_sum", "eval_success": "eval_success_sum"}  # per chunk: sum / evals
+EVAL_SERIES = {"eval_returns": "eval_return_sum", "eval_success": "eval_success_sum",  # per chunk: sum / evals
+               "eval_train_returns": "eval_train_return_sum", "eval_train_success": "eval_train_success_sum"}
 RunError = RunDirError  # a run that cannot start or continue; the message is one line for the user
 
 
@@ -199,10 +200,11 @@ def cell_summaries(members: Members, per_member: np.ndarray, train_per_member: n
 
 def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverged: dict[str, int],
               train_seconds: float, eval_returns: np.ndarray | None = None,
-              eval_success: np.ndarray | None = None) -> dict:
+              eval_success: np.ndarray | None = None, train_tasks_success: np.ndarray | None = None) -> dict:
     """The paper's metric per member (NaN: diverged): over the last 1% of training, the evaluation return where
     the run evaluated, else the training return; per scheme and learning rate, the best rate, throughput; with
-    `eval_success`, the fraction of evaluation episodes solved over the same window (`success_*`)."""
+    `eval_success`, the fraction of evaluation episodes solved over the same window (`success_*`), and with
+    `train_tasks_success` (held-out evaluation) the same evaluation's on training tasks (`train_tasks_success_*`)."""
     mask = DivergenceTracker(members.labels, diverged).mask
     train_per_member = mask(final_metric(frames, returns))
     evaluated = eval_returns is not None and eval_returns.size and np.isfinite(eval_returns).any()
@@ -216,6 +218,12 @@ def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverge
         success_mean, success_se = mean_se(per_member_success[seeds])
         success = {"success_mean": success_mean, "success_se": success_se,
                    "success_per_member": dict(zip(labels, (float(x) for x in per_member_success), strict=True))}
+        if train_tasks_success is not None and train_tasks_success.size:
+            on_train = mask(final_metric(frames, train_tasks_success))
+            mean, se = mean_se(on_train[seeds])
+            success |= {"train_tasks_success_mean": mean, "train_tasks_success_se": se,
+                        "train_tasks_success_per_member": dict(zip(labels, (float(x) for x in on_train),
+                                                                   strict=True))}
     return {
         **success,
         "frames": int(frames[-1]),
@@ -442,7 +450,8 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
         _first_writes(out, experiment, config, members, start, diverged, loop["log_fn"])
     log = MetricsLog(out, members.labels, keep_chunks=start.chunk, groups=members.lr_groups(),
                      frames_per_chunk=config.chunk_updates * config.steps_per_update,
-                     evaluation=bool(config.eval_every), success=success, writes=writer,
+                     evaluation=bool(config.eval_every), success=success,
+                     train_evaluation=bool(config.eval_every) and config.eval_split == "test", writes=writer,
                      wandb=_wandb_run(out, experiment, config, members, wandb) if wandb and writer else None)
     return _Loop(out, experiment, config, members, chunk=start.chunk,
                  ckpt=Checkpointer(out / rundir.CHECKPOINTS, manifest=writer),
@@ -547,7 +556,7 @@ def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, device
     evals = series.get("eval_returns")
     summary = {"experiment": lp.experiment,
                **summarise(frames, returns, lp.members, lp.tracker.diverged, lp.train_seconds, evals,
-                           series.get("eval_success")),
+                           series.get("eval_success"), series.get("eval_train_success")),
                **timings, "host_seconds": lp.host_seconds, "checkpoints_saved": lp.policy.saves,
                "resumed_from_chunk": start.chunk or None, "jax_version": jax.__version__,
                "device": device_name(), "devices": devices, "processes": distributed.process_count(),
@@ -608,7 +617,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         signals.armed = True  # from here a signal stops after the first chunk: never half an archive
         bar = ProgressBar(experiment, config.total_frames, start.chunk * config.chunk_updates
                           * config.steps_per_update, enabled=progress and writer) if progress_fn is None else None
-        success = hasattr((trainer.eval_trial or trainer.trial).env, "success")
+        success = (trainer.eval_trial or trainer.trial).has_success
         lp = _open(out, experiment, config, members, start, success, wandb, state=state, chunk_fn=chunk_fn,
                    signals=signals, progress_fn=progress_fn or bar, log_fn=log_fn if writer else _silent,
                    finite_fn=jax.jit(lambda s: _all_finite(s.params), out_shardings=parallel.replicated(device_list)))

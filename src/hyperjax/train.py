@@ -92,7 +92,7 @@ class Rollout(NamedTuple):
 # Metrics of a chunk (the host divides sums by counts). Encoder metrics are 0 where the encoder has none.
 PPO_METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm")
 METRIC_KEYS = PPO_METRIC_KEYS + varibad.VAE_METRIC_KEYS  # averaged over a chunk's updates
-EVAL_KEYS = ("eval_return_sum", "eval_success_sum", "evals")
+EVAL_KEYS = ("eval_return_sum", "eval_success_sum", "eval_train_return_sum", "eval_train_success_sum", "evals")
 SUMMED_KEYS = ("trial_return_sum", "trials", *EVAL_KEYS)  # summed over a chunk
 EVAL_STREAM = 0x5EED  # folded into a member's key for its evaluation rollouts
 
@@ -130,6 +130,7 @@ class Trainer:
     optimizer: optax.GradientTransformation
     inits: tuple[str, ...] = ()  # initialisation schemes members may choose from (one parameter layout)
     eval_trial: Trial | None = None  # the evaluation's tasks and trial length (None: the training trial's)
+    train_eval_trial: Trial | None = None  # with held-out evaluation tasks: the same evaluation on training tasks
 
     # ------------------------------------------------------------------ init
     def init(self, key: jax.Array, lr=None, scheme=0) -> TrainState:
@@ -327,8 +328,14 @@ class Trainer:
 
             def evaluation_of(s):
                 result = self.evaluate(s)
-                return {"eval_return_sum": result["return"].mean(), "eval_success_sum": result["success"].mean(),
-                        "evals": jnp.float32(1)}
+                out = {"eval_return_sum": result["return"].mean(), "eval_success_sum": result["success"].mean(),
+                       "eval_train_return_sum": jnp.float32(0), "eval_train_success_sum": jnp.float32(0),
+                       "evals": jnp.float32(1)}
+                if self.train_eval_trial is not None:
+                    on_train = self.evaluate(s, trial=self.train_eval_trial)
+                    out |= {"eval_train_return_sum": on_train["return"].mean(),
+                            "eval_train_success_sum": on_train["success"].mean()}
+                return out
 
             evaluation = jax.lax.cond(due, evaluation_of, lambda s: dict.fromkeys(EVAL_KEYS, jnp.float32(0)), state)
             return state, metrics | evaluation
@@ -359,17 +366,17 @@ class Trainer:
         return jax.lax.scan(step, env, jax.random.split(key, steps))[1]
 
     def evaluate(self, state: TrainState, key: jax.Array | None = None, tasks: int | None = None,
-                 greedy: bool = True) -> dict:
-        """One whole trial of the evaluation trial (`eval_split`'s tasks, `eval_episodes` episodes) on each of
-        `tasks` (default `eval_tasks`) fresh tasks, acting with the policy's mode (`greedy`; else sampled
-        actions) and the encoder running as in training, nothing learned -> {"return": (tasks,) the trial's
+                 greedy: bool = True, trial: Trial | None = None) -> dict:
+        """One whole trial of the evaluation trial (`trial`, default `eval_split`'s tasks and `eval_episodes`
+        episodes) on each of `tasks` (default `eval_tasks`) fresh tasks, acting with the policy's mode (`greedy`;
+        else sampled actions) and the encoder running as in training, nothing learned -> {"return": (tasks,) the trial's
         return, "success": (tasks,) the fraction of its episodes in which the task's success criterion held at
         some step (0 for tasks without one)}.
 
         The reference's metric (jacooba/hyper `utils/evaluation.py`): fresh tasks, every episode of the trial,
         deterministic actions, raw rewards, success per episode. `key` defaults to a stream derived from the
         state's key without advancing it, so evaluating changes nothing that training computes."""
-        trial = self.eval_trial or self.trial
+        trial = trial or self.eval_trial or self.trial
         key = jax.random.fold_in(state.key, EVAL_STREAM) if key is None else key
         k_reset, k_play = jax.random.split(key)
         env = self.reset_envs(k_reset, tasks or self.config.eval_tasks, trial=trial)
@@ -418,8 +425,10 @@ def make_train(config: Config, inits: tuple[str, ...] = ()) -> Trainer:
     check_inits(config, inits)
     trial = make_trial(config)
     agent = Agent(EncoderConfig.of(config), PolicyConfig.of(config), trial.action_dim, trial.discrete)
+    evaluation = make_eval_trial(config, trial)
+    on_train = trial_of(trial.env, evaluation.n_episodes) if config.eval_split == "test" else None
     return Trainer(config, trial, agent, make_encoder(config, trial, agent), make_optimizer(config), inits,
-                   make_eval_trial(config, trial))
+                   evaluation, on_train)
 
 
 def check_inits(config: Config, inits: tuple[str, ...]) -> None:
