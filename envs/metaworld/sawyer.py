@@ -13,7 +13,10 @@ native Meta-World (metaworld 3.1.1, `SawyerXYZEnv`) runs every task class throug
 * reset: Meta-World's hand reset (50 x mocap to `Family.hand_init` and 5 steps, from `mj_resetData`,
   run once natively per class, `scene.hand_reset`), then `Family.place` puts the objects where the task's
   vector says (joint positions, and body positions of the model for fixtures such as a drawer or a door),
-  then a kinematics pass; `Family.constants` reads what the reward needs of that reset;
+  then a kinematics pass; `Family.constants` reads what the reward needs of that reset. A class whose native
+  reset runs no kinematics after the hand reset (`Family.reset_kinematics` False) observes, and reads its
+  constants from, the hand reset's own kinematics instead (those of the state before its last MuJoCo step,
+  with the task's body positions), as native Meta-World does;
 * a task is one of the class's task vectors (`Family.draw`'s rule, `ml10_tasks.py`); its vector lives in
   the env state. Episodes of 500 steps, never terminated early.
 
@@ -118,6 +121,7 @@ class Family:
     hand_init: ClassVar[tuple] = (0.0, 0.6, 0.2)
     hand_low: ClassVar[tuple] = (-0.5, 0.40, 0.05)  # the mocap's box
     hand_high: ClassVar[tuple] = (0.5, 1.0, 0.5)
+    reset_kinematics: ClassVar[bool] = True  # native reset's last act is a kinematics pass (`set_state`)
 
     def draw(self, rng: np.random.RandomState) -> np.ndarray:
         """One `reset_model`'s draws of the task vector from `rng` (Meta-World's global NumPy generator);
@@ -169,6 +173,7 @@ class Compiled(NamedTuple):
     data0: mjx.Data
     qpos0: np.ndarray  # hand-reset state, float32
     qvel0: np.ndarray
+    qpos_stale: np.ndarray  # the state before the hand reset's last MuJoCo step (its kinematics' state)
     warm0: np.ndarray
     mocap0: np.ndarray
     init_tcp: np.ndarray  # (3,) the fingertips' midpoint after the hand reset (Meta-World's init_tcp)
@@ -180,6 +185,7 @@ def compiled(family: Family, hand_mesh_collision: bool, iterations: int, ls_iter
     m = scene.mjx_scene(family.scene, hand_mesh_collision=hand_mesh_collision, iterations=iterations,
                         ls_iterations=ls_iterations)
     d = scene.hand_reset(m, np.array(family.hand_init))
+    before_last = scene.hand_reset(m, np.array(family.hand_init), scene.HAND_RESET_STEPS * scene.FRAME_SKIP - 1)
     ids = Ids.of(m)
     init_tcp = np.array(tcp_center(d, ids))
     with jax.ensure_compile_time_eval():
@@ -188,8 +194,8 @@ def compiled(family: Family, hand_mesh_collision: bool, iterations: int, ls_iter
         quat = scene.MOCAP_QUAT / np.linalg.norm(scene.MOCAP_QUAT)
         data0 = data0.replace(mocap_quat=jnp.asarray(quat[None], jnp.float32))
     f32 = lambda x: np.array(x, np.float32)  # noqa: E731
-    return Compiled(m, mx, data0, f32(d.qpos), f32(d.qvel), f32(d.qacc_warmstart), f32(d.mocap_pos[0]),
-                    f32(init_tcp), ids)
+    return Compiled(m, mx, data0, f32(d.qpos), f32(d.qvel), f32(before_last.qpos), f32(d.qacc_warmstart),
+                    f32(d.mocap_pos[0]), f32(init_tcp), ids)
 
 
 @dataclass(frozen=True)
@@ -241,8 +247,9 @@ class Sawyer:
         c = self.compiled
         placed = self.family.place(Placement(jnp.asarray(c.qpos0), jnp.asarray(c.qvel0), c.mx.body_pos), task.vec,
                                    c.ids)
+        qpos_seen = placed.qpos if self.family.reset_kinematics else jnp.asarray(c.qpos_stale)
         d = mjx.kinematics(self._model(placed.body_pos),
-                           c.data0.replace(qpos=placed.qpos, qvel=placed.qvel, mocap_pos=jnp.asarray(c.mocap0)[None]))
+                           c.data0.replace(qpos=qpos_seen, qvel=placed.qvel, mocap_pos=jnp.asarray(c.mocap0)[None]))
         frame = self._frame(d)
         constants = self.family.constants(d, task.vec, c.ids, jnp.asarray(c.init_tcp))
         state = SawyerState(placed.qpos, placed.qvel, jnp.asarray(c.warm0), jnp.asarray(c.mocap0), placed.body_pos,

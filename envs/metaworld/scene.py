@@ -147,17 +147,18 @@ def mjx_model(
     return m
 
 
-def hand_reset(m: mujoco.MjModel, hand_init: np.ndarray = HAND_INIT_POS) -> mujoco.MjData:
+def hand_reset(m: mujoco.MjModel, hand_init: np.ndarray = HAND_INIT_POS,
+               substeps: int = HAND_RESET_STEPS * FRAME_SKIP) -> mujoco.MjData:
     """Meta-World's `_reset_hand` from `mj_resetData`: 50 x (mocap to the initial hand position `hand_init`,
-    gripper opened, 5 MuJoCo steps). It does not depend on the task; the object rests at its
-    compiled position meanwhile. Returns the Data right after the last `mj_step` (kinematics one
-    substep behind, as Meta-World reads `init_tcp` there)."""
+    gripper opened, 5 MuJoCo steps), or only its first `substeps` MuJoCo steps. It does not depend on the task;
+    the object rests at its compiled position meanwhile. Returns the Data right after the last `mj_step`
+    (kinematics one substep behind, as Meta-World reads `init_tcp` there)."""
     d = mujoco.MjData(m)
     mujoco.mj_resetData(m, d)
     mocap = m.body_mocapid[m.body("mocap").id]
-    for _ in range(HAND_RESET_STEPS):
+    for i in range(0, substeps, FRAME_SKIP):
         d.mocap_pos[mocap] = hand_init
         d.mocap_quat[mocap] = MOCAP_QUAT
         d.ctrl[:] = [-1.0, 1.0]
-        mujoco.mj_step(m, d, nstep=FRAME_SKIP)
+        mujoco.mj_step(m, d, nstep=min(FRAME_SKIP, substeps - i))
     return d

@@ -116,6 +116,7 @@ class DrawerOpen(Family):
 
     name = "drawer-open-v3"
     scene = "sawyer_drawer.xml"
+    reset_kinematics = False  # native's reset ends without a kinematics pass
     low = (-0.1, 0.9, 0.0)
     high = (0.1, 0.9, 0.0)
     max_dist: ClassVar[float] = 0.2  # how far the drawer opens
@@ -212,6 +213,7 @@ class WindowOpen(Family):
 
     name = "window-open-v3"
     scene = "sawyer_window_horizontal.xml"
+    reset_kinematics = False  # native's reset ends without a kinematics pass
     low = (-0.1, 0.7, 0.16)
     high = (0.1, 0.9, 0.16)
     hand_init = (0.0, 0.4, 0.2)
@@ -249,6 +251,7 @@ class LeverPull(Family):
 
     name = "lever-pull-v3"
     scene = "sawyer_lever_pull.xml"
+    reset_kinematics = False  # native's reset ends without a kinematics pass
     low = (-0.1, 0.7, 0.0)
     high = (0.1, 0.8, 0.0)
     hand_init = (0.0, 0.4, 0.2)
