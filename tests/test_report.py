@@ -81,7 +81,7 @@ def test_split_name():
     assert split_name("other") is None
 
 
-def fake_run(root, experiment, per_seed, config=None, folder=None, frames_done=2000, stopped=None):
+def fake_run(root, experiment, per_seed, config=None, folder=None, frames_done=2000, stopped=None, success=None):
     d = root / (folder or experiment)
     d.mkdir(parents=True)
     frames = [1000, 2000]
@@ -94,6 +94,7 @@ def fake_run(root, experiment, per_seed, config=None, folder=None, frames_done=2
     (d / "summary.json").write_text(json.dumps({
         "experiment": experiment, "frames": frames_done, "lrs": [1e-3], "device": "cpu:cpu",
         "return_per_member": {f"seed_{i}": x for i, x in enumerate(per_seed)},
+        **({"success_per_member": {f"seed_{i}": x for i, x in enumerate(success)}} if success else {}),
         **({"stopped": stopped} if stopped else {})}))
 
 
@@ -242,3 +243,20 @@ def test_the_size_studys_claim_is_judged_at_each_base_size(tmp_path):
     assert len(rows) == 2
     assert "Cheetah-Dir, base M" in rows[0] and rows[0].endswith("| **no** |")
     assert "Cheetah-Dir, base XS" in rows[1] and rows[1].endswith("| yes |")
+
+
+def test_ml10_runs_make_table2s_ml10_column_and_its_claims(tmp_path):
+    """ML10's VariBAD and RL2 rows beside the paper's values; its two claims (hypernetworks about twice the
+    standard policy's test success under VariBAD, Bias-HyperInit about twice under RL2) judged."""
+    for name, success in (("ml10_standard", [0.10, 0.12, 0.08]), ("ml10_hfi", [0.30, 0.26, 0.29]),
+                          ("ml10_rl2_standard", [0.07, 0.06, 0.09]), ("ml10_rl2_bias", [0.08, 0.07, 0.06])):
+        fake_run(tmp_path / "runs", name, [1.0, 2.0, 3.0], success=success)
+    report(tmp_path / "runs", tmp_path / "out")
+    table = (tmp_path / "out" / "table2.md").read_text()
+    assert "| method | ML10 (ours) | ML10 (paper) |" in table
+    assert "| HN HFI | **28.3 ± 1.2** | 28.4 ± 6.0 |" in table
+    assert "| RL2 HN Bias-HyperInit | 7.0 ± 0.6 | 14.2 ± 7.2 |" in table
+    claims = (tmp_path / "out" / "claims.md").read_text()
+    assert "| 2 | (4) HN HFI beats Standard | ML10 |" in claims
+    rl2 = next(line for line in claims.splitlines() if "(5) RL2 HN Bias-HyperInit beats RL2 Standard" in line)
+    assert rl2.endswith("| **no** |")  # 7.0 vs 7.3: not twice

@@ -12,8 +12,10 @@ The claims (SPEC section 5; Beck et al. 2022, sections 5-6), in every environmen
 * Table 1: (1) naive initialisation makes hypernetworks fail, read as Bias-HyperInit beating naive Kaiming and
   naive Normc; (2) Bias-HyperInit matches or beats HFI; (3) a hypernetwork with Bias-HyperInit matches or beats
   the standard architecture.
-* Table 2 (ML1 Pick-Place, success): Bias-HyperInit beats the standard policy; Bias-HyperInit matches or beats
-  HFI; FiLM with Bias-HyperInit beats FiLM with naive Normc.
+* Table 2 (Meta-World meta-test success: ML1 Pick-Place, ML10): (1) Bias-HyperInit beats the standard policy;
+  (2) Bias-HyperInit matches or beats HFI; (3) FiLM with Bias-HyperInit beats FiLM with naive Normc; (4) a
+  hypernetwork with HFI beats the standard policy (ML10's VariBAD rows: both hypernetworks at about twice the
+  standard policy's success); (5) under RL2, Bias-HyperInit beats the standard policy (ML10: about twice).
 * The base-size study (table 3 here: the size study's runs, one comparison per environment and base size):
   a hypernetwork with Bias-HyperInit matches or beats the standard architecture at equal base size. (Its
   second statement, at equal total parameters once large enough, is read off `scaling.png`, not tested.)
@@ -48,6 +50,8 @@ CLAIMS = (
     Claim("1", "bias", ">", "standard", 2),
     Claim("2", "bias", ">=", "hfi", 2),
     Claim("3", "film_bias", ">", "film_normc", 2),
+    Claim("4", "hfi", ">", "standard", 2),
+    Claim("5", "rl2_bias", ">", "rl2_standard", 2),
     Claim("1", "bias", ">=", "standard", 3),
 )
 

@@ -46,12 +46,16 @@ PAPER_TABLE1 = {
 }
 METHOD_NAMES = {"standard": "Standard", "kaiming": "HN Kaiming", "normc": "HN Normc", "orthogonal": "HN Orthogonal",
                 "hfi": "HN HFI", "weight": "HN Weight-HyperInit", "bias": "HN Bias-HyperInit",
-                "film_normc": "FiLM Normc", "film_bias": "FiLM Bias-HyperInit", "weight_bias": "HN Weight+Bias"}
+                "film_normc": "FiLM Normc", "film_bias": "FiLM Bias-HyperInit", "weight_bias": "HN Weight+Bias",
+                "rl2_standard": "RL2 Standard", "rl2_hfi": "RL2 HN HFI", "rl2_bias": "RL2 HN Bias-HyperInit"}
 ENVS = ("grid", "cheetah_dir", "walker", "ant_dir", "humanoid_dir")
-# Table 2 of the paper: Meta-World meta-test success % (mean, s.e.; ML1 Pick-Place 10 seeds); SPEC section 5
+# Table 2 of the paper: Meta-World meta-test success % (mean, s.e.; ML1 Pick-Place 10 seeds, ML10 3 seeds, VariBAD
+# and RL2); SPEC section 5
 PAPER_TABLE2 = {"ml1_pick_place": {"standard": (4.4, 2.4), "film_normc": (5.5, 4.8), "film_bias": (34.2, 15.9),
-                                   "hfi": (25.5, 14.5), "bias": (42.9, 16.3)}}
-TABLE2_TITLES = {"ml1_pick_place": "ML1 Pick-Place"}
+                                   "hfi": (25.5, 14.5), "bias": (42.9, 16.3)},
+                "ml10": {"standard": (10.2, 3.0), "hfi": (28.4, 6.0), "bias": (23.9, 6.2), "rl2_standard": (7.2, 5.0),
+                         "rl2_hfi": (7.1, 2.4), "rl2_bias": (14.2, 7.2)}}
+TABLE2_TITLES = {"ml1_pick_place": "ML1 Pick-Place", "ml10": "ML10"}
 ENV_TITLES = {"grid": "Grid-World", "cheetah_dir": "Cheetah-Dir", "walker": "Walker", "ant_dir": "Ant-Dir",
               "humanoid_dir": "Humanoid-Dir"}
 
