@@ -19,6 +19,7 @@ OBS_TOLERANCE = {"hand": (slice(0, 3), 2e-3), "gripper": (slice(3, 4), 3e-2), "o
                  "object_quat": (slice(7, 11), 6e-2)}
 TASKS = (0, 17)
 STEPS = 60
+THRESHOLD_STEPS = 2  # steps per episode whose reward may differ by a threshold crossed a step apart
 
 
 def mjx_env(name: str, split: str):
@@ -46,9 +47,11 @@ def test_mjx_reset_matches_native(name, split):
 @pytest.mark.parametrize("name,split", IMPLEMENTED)
 def test_mjx_steps_match_native(name, split):
     """Task 0 under the scripted policy's actions, task 17 under random actions, replayed through MJX: per step
-    the observation parts within `OBS_TOLERANCE` and the reward within 2% of the episode's largest |reward|; the
-    episode's outcome (success at some step, the paper's metric) equal, and the first success within 2 steps of
-    native's (a trajectory within the tolerances may cross the success threshold a step earlier or later)."""
+    the observation parts within `OBS_TOLERANCE`; the reward within 2% of the episode's largest |reward| at every
+    step but at most `THRESHOLD_STEPS` (a v2 reward jumps where a distance crosses a threshold, e.g. pick-place's
+    10 within 0.05 of the goal, and a trajectory within the tolerances may cross it a step earlier or later);
+    the episode's outcome (success at some step, the paper's metric) equal, and the first success within 2 steps
+    of native's."""
     import jax
     import jax.numpy as jnp
 
@@ -86,7 +89,8 @@ def test_mjx_steps_match_native(name, split):
             cols = slice(sl.start + frame, sl.stop + frame)
             np.testing.assert_allclose(obs[..., cols], n_obs[..., cols], atol=tol, err_msg=part)
     for c, kind in enumerate(("scripted", "random")):
-        np.testing.assert_allclose(rew[c], n_rew[c], atol=0.02 * np.abs(n_rew[c]).max(), err_msg=kind)
+        off = np.flatnonzero(np.abs(rew[c] - n_rew[c]) > 0.02 * np.abs(n_rew[c]).max())
+        assert len(off) <= THRESHOLD_STEPS, (kind, off, rew[c][off], n_rew[c][off])
     n_succ = np.array(n_succ)
     np.testing.assert_array_equal(succ.any(axis=1), n_succ.any(axis=1))
     for c in np.flatnonzero(n_succ.any(axis=1)):
