@@ -104,7 +104,7 @@ class Trial:
             done=trial_done,
             episode_done=episode_done,
             next_obs=self._obs(obs, episode_done),
-            success=self.env.success(env_state) if hasattr(self.env, "success") else jnp.bool_(False),
+            success=self.env.success(env_state) if self.has_success else jnp.bool_(False),
         )
         return new_state, step
 
