@@ -114,3 +114,29 @@ def _run_task(family, name, split, index, rng) -> bool:
         assert bool(success) == bool(info["success"]), f"task {index} step {t}"
         solved |= bool(info["success"])
     return solved
+
+
+@pytest.mark.parametrize("xml", sorted({f.scene for f in FAMILIES.values()}))
+def test_scene_prisms_fill_their_cylinders(xml):
+    """Each colliding cylinder of the native scene becomes a prism inscribed in it (`scene.mjx_scene`), in the
+    cylinder's own frame wherever the MJCF placed it (`euler`, `axisangle`, `fromto`): every vertex within the
+    cylinder, reaching its radius and both end caps."""
+    import mujoco
+    from hyperjax_envs.metaworld import scene
+
+    ref, ours = scene.native_model(f"sawyer_xyz/{xml}"), scene.mjx_scene(xml)
+    d_ref, d_ours = mujoco.MjData(ref), mujoco.MjData(ours)
+    mujoco.mj_forward(ref, d_ref), mujoco.mj_forward(ours, d_ours)
+    cylinders = [i for i in range(ref.ngeom) if ref.geom_type[i] == mujoco.mjtGeom.mjGEOM_CYLINDER
+                 and (ref.geom_contype[i] or ref.geom_conaffinity[i])]
+    prisms = [i for i in range(ours.ngeom) if "_prism" in ours.geom(i).name]
+    assert len(prisms) == len(cylinders)
+    for c, p in zip(cylinders, prisms, strict=True):
+        mesh = ours.geom_dataid[p]
+        verts = ours.mesh_vert[ours.mesh_vertadr[mesh]:ours.mesh_vertadr[mesh] + ours.mesh_vertnum[mesh]]
+        world = d_ours.geom_xpos[p] + verts @ d_ours.geom_xmat[p].reshape(3, 3).T
+        local = (world - d_ref.geom_xpos[c]) @ d_ref.geom_xmat[c].reshape(3, 3)  # in the cylinder's frame
+        radius, half = ref.geom_size[c][:2]
+        np.testing.assert_allclose(np.abs(local[:, 2]), half, atol=1e-6, err_msg=ours.geom(p).name)
+        np.testing.assert_allclose(np.linalg.norm(local[:, :2], axis=1), radius, atol=1e-6, err_msg=ours.geom(p).name)
+        assert ours.geom_contype[p] == ref.geom_contype[c] and ours.geom_conaffinity[p] == ref.geom_conaffinity[c]

@@ -62,10 +62,13 @@ def native_model(name: str = SCENE) -> mujoco.MjModel:
     return _fix_welds(mujoco.MjModel.from_xml_path(scene_path(name)))
 
 
-def _prism(spec: mujoco.MjSpec, cylinder, sides: int, name: str):
+def _prism(spec: mujoco.MjSpec, compiled: mujoco.MjModel, cylinder, geom_id: int, sides: int, name: str):
     """A massless convex `sides`-gon prism inscribed in `cylinder`, colliding as it did (same pose, friction,
-    condim, solref, solimp, margin, contact bits); the cylinder keeps its mass and inertia and stops colliding."""
-    r, h = float(cylinder.size[0]), float(cylinder.size[1])
+    condim, solref, solimp, margin, contact bits); the cylinder keeps its mass and inertia and stops colliding.
+    Pose and size come from geom `geom_id` of `compiled` (`spec` compiled before any edit): the spec's `pos` /
+    `quat` / `size` do not hold a cylinder placed by `euler`, `axisangle` or `fromto` (door-open's handle bars,
+    for example)."""
+    r, h = (float(x) for x in compiled.geom_size[geom_id][:2])
     ang = 2.0 * np.pi * np.arange(sides) / sides
     ring = np.stack([r * np.cos(ang), r * np.sin(ang)], axis=1)
     verts = np.concatenate([np.hstack([ring, np.full((sides, 1), -h)]), np.hstack([ring, np.full((sides, 1), h)])])
@@ -76,7 +79,7 @@ def _prism(spec: mujoco.MjSpec, cylinder, sides: int, name: str):
     prism.name = name
     prism.type = mujoco.mjtGeom.mjGEOM_MESH
     prism.meshname = mesh.name
-    prism.pos, prism.quat = cylinder.pos, cylinder.quat
+    prism.pos, prism.quat = compiled.geom_pos[geom_id], compiled.geom_quat[geom_id]
     prism.friction, prism.condim = cylinder.friction, cylinder.condim
     prism.solref, prism.solimp, prism.margin = cylinder.solref, cylinder.solimp, cylinder.margin
     prism.contype, prism.conaffinity = cylinder.contype, cylinder.conaffinity
@@ -101,9 +104,11 @@ def mjx_scene(name: str, hand_mesh_collision: bool = False, iterations: int = 50
     the finger boxes' contact margins are 0 (MJX has no margin for mesh pairs), and the hand mesh collides
     only if `hand_mesh_collision`. No pair is excluded. Cached: treat the result as read-only."""
     spec = mujoco.MjSpec.from_file(scene_path(f"sawyer_xyz/{name}"))
-    cylinders = [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_CYLINDER and (g.contype or g.conaffinity)]
-    for i, g in enumerate(cylinders):
-        _prism(spec, g, cylinder_sides, f"{g.name or g.parent.name}_prism{i}")
+    compiled = spec.compile()
+    cylinders = [(g, g.id) for g in spec.geoms
+                 if g.type == mujoco.mjtGeom.mjGEOM_CYLINDER and (g.contype or g.conaffinity)]
+    for i, (g, geom_id) in enumerate(cylinders):  # ids read before the first edit renumbers them
+        _prism(spec, compiled, g, geom_id, cylinder_sides, f"{g.name or g.parent.name}_prism{i}")
     for finger in FINGER_BOXES:
         spec.geom(finger).margin = 0.0
     m = _fix_welds(spec.compile())
@@ -125,7 +130,8 @@ def mjx_model(
 ) -> mujoco.MjModel:
     """The scene with MJX-collidable geoms (module docstring). Cached: treat the result as read-only."""
     spec = mujoco.MjSpec.from_file(scene_path())
-    _prism(spec, spec.geom("objGeom"), puck_sides, "objGeom_prism")
+    compiled = spec.compile()
+    _prism(spec, compiled, spec.geom("objGeom"), compiled.geom("objGeom").id, puck_sides, "objGeom_prism")
     for name in FINGER_BOXES:
         spec.geom(name).margin = 0.0
     # pairs that never touched in native scripted and random-action runs (floor under the table,
