@@ -54,7 +54,7 @@ report: install
 # the suite CI runs (within its time budget on 2 cores); test-all adds the `slow` ones (learning runs, long
 # physics checks, the reference MuJoCo models' compile-heavy cases)
 test: install
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" --durations=15
 
 test-all: install
 	$(BIN)/python -m pytest -q

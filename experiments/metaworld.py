@@ -21,7 +21,8 @@ ML10 (`ml10_{standard,hfi,bias}`, `ml10_rl2_{standard,hfi,bias}`): jacooba/hyper
 latent 5, embeddings action 16 / reward 16 / state 32, a VAE decoding rewards and next states (its
 `decode_reward` and `decode_state`), the ML1 PPO settings (its config's), and its 4,800 frames per update as
 200 envs x 24 steps (20 envs per training class; RL2: 40 x 120, four per class). Evaluation every 25 updates
-on the five held-out classes (10 trials of 10 episodes, two per class), the paper's meta-test success. The
+on the five held-out classes (10 trials of 10 episodes, two per class), the paper's meta-test success, averaged
+over the last 10% of training as the paper's ML10 figures are (`metric_window`; 1% elsewhere). The
 paper swept {3e-3, 1e-3, 3e-4, 1e-4, 3e-5} on ML10: `--lrs 3e-3,1e-3,3e-4,1e-4,3e-5` runs the sweep in one
 program; the registered rates are ML1's. Deliberate deviations: the decoders' hidden layers are this
 project's MuJoCo ones (64, 32), where the reference's ML10 config has (128, 64, 32); base size XL and latent
@@ -56,7 +57,7 @@ for method in ("standard", "bias"):
         description=f"Meta-World ML1 Pick-Place: RL2 (GRU 128) + {METHODS[method][1]} (XL), 5e7 frames")
 
 ML10 = ML1.replace(env="ml10", frames=100_000_000, num_envs=200, num_steps=24, gru_size=128, action_embed_dim=16,
-                   reward_embed_dim=16, state_embed_dim=32, decoder="reward+state", eval_tasks=10)
+                   reward_embed_dim=16, state_embed_dim=32, decoder="reward+state", eval_tasks=10, metric_window=0.1)
 for method in ("standard", "hfi", "bias"):
     settings, title = METHODS[method]
     EXPERIMENTS[f"ml10_{method}"] = ML10.replace(

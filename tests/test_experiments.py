@@ -87,5 +87,6 @@ def test_ml10_rows_follow_the_references_config_and_share_the_batch_equally_amon
             assert (c.env, c.frames, c.steps_per_update, episodes) == ("ml10", 10**8, 8 * 600, 2)
             assert (c.gru_size, c.encoder == ("rl2" if encoder else "varibad"), c.eval_split) == (128, True, "test")
             assert c.num_envs % 10 == 0 and c.eval_tasks % 5 == 0
+            assert c.metric_window == 0.1  # the paper's ML10 figures average the last 10% of training
             if not encoder:
                 assert (c.latent_dim, c.decoder) == (5, "reward+state")

@@ -260,3 +260,33 @@ def test_ml10_runs_make_table2s_ml10_column_and_its_claims(tmp_path):
     assert "| 2 | (4) HN HFI beats Standard | ML10 |" in claims
     rl2 = next(line for line in claims.splitlines() if "(5) RL2 HN Bias-HyperInit beats RL2 Standard" in line)
     assert rl2.endswith("| **no** |")  # 7.0 vs 7.3: not twice
+
+
+def test_table2_takes_each_rows_rate_with_the_best_training_task_success(tmp_path):
+    """Of a row's learning rates, across run directories and inside a `--lrs` sweep, Table 2 shows the one with
+    the best success on the training tasks (the paper's choice), naming it, even where another rate did better
+    on the test tasks; its claims use that rate's seeds."""
+    def sweep(folder, lrs, test, train):
+        d = tmp_path / "runs" / folder
+        d.mkdir(parents=True)
+        labels = [f"lr{lr:g}_seed_{s}" if len(lrs) > 1 else f"seed_{s}" for lr in lrs for s in range(2)]
+        lines = ["chunk,frames,return_mean,return_se," + ",".join(f"return_{x}" for x in labels)]
+        lines += [f"{c},{f},0,0," + ",".join("1.0" for _ in labels) for c, f in enumerate((1000, 2000))]
+        (d / "metrics.csv").write_text("\n".join(lines) + "\n")
+        (d / "config.json").write_text(json.dumps({"experiment": "ml10_hfi", "lr": lrs[0]}))
+        (d / "summary.json").write_text(json.dumps({
+            "experiment": "ml10_hfi", "frames": 2000, "lrs": lrs, "metric_window": 0.1,
+            "return_per_member": dict.fromkeys(labels, 1.0),
+            "success_per_member": dict(zip(labels, test, strict=True)),
+            "train_tasks_success_per_member": dict(zip(labels, train, strict=True))}))
+
+    sweep("ml10_hfi_sweep", [1e-3, 3e-4], test=[0.50, 0.52, 0.20, 0.22], train=[0.30, 0.32, 0.60, 0.62])
+    sweep("ml10_hfi_1e-4", [1e-4], test=[0.25, 0.27], train=[0.40, 0.42])
+    fake_run(tmp_path / "runs", "ml10_standard", [1.0, 2.0], success=[0.10, 0.12])
+    report(tmp_path / "runs", tmp_path / "out")
+    table = (tmp_path / "out" / "table2.md").read_text()
+    assert "| HN HFI | **21.0 ± 1.0** (lr 0.0003) | 28.4 ± 6.0 |" in table
+    assert "| Standard | 11.0 ± 1.0 | 10.2 ± 3.0 |" in table  # one rate: no bracket
+    assert "ML10 10%" in table
+    claims = (tmp_path / "out" / "claims.md").read_text()
+    assert "| 2 | (4) HN HFI beats Standard | ML10 |" in claims

@@ -13,7 +13,7 @@ from hyperjax_envs.grid_world import GridTask, GridWorld
 from hyperjax_envs.registry import register
 
 from hyperjax.config import Config, ConfigError
-from hyperjax.report import load_runs, table2
+from hyperjax.report import load_runs, table2, table2_cells
 from hyperjax.runner import run
 from hyperjax.train import EVAL_STREAM, make_train
 
@@ -85,5 +85,26 @@ def test_success_reaches_metrics_summary_and_table2(tmp_path, monkeypatch):
     header = (tmp_path / "split_grid_standard" / "metrics.csv").read_text().splitlines()[0].split(",")
     assert {"eval_success_mean", "eval_success_seed_0", "eval_success_seed_1", "eval_train_success_mean",
             "eval_train_return_seed_1"} <= set(header)
-    md = table2(load_runs(tmp_path))
+    md = table2(table2_cells(load_runs(tmp_path)))
     assert "Split Grid (ours)" in md and "50.0 ± 5.0" in md and "Standard" in md
+
+
+def test_summary_window_and_the_success_rate_chosen_on_training_tasks():
+    """`metric_window` sets the averaged final fraction of training (ML10's 10%); of a learning-rate sweep with
+    held-out evaluation, the reported success is the rate with the best success on the training tasks."""
+    from hyperjax.rundir import Members
+    from hyperjax.runner import summarise
+
+    frames = np.arange(1, 101) * 1000.0  # 100 chunks
+    members = Members(seeds=2, lrs=(1e-3, 1e-4), inits=("bias",))
+    ramp = np.linspace(0.0, 1.0, 100)[:, None]
+    test = np.repeat(ramp, 4, axis=1) * np.array([0.9, 0.9, 0.4, 0.4])  # 1e-3 better on the test tasks ...
+    on_train = np.repeat(ramp, 4, axis=1) * np.array([0.5, 0.5, 0.8, 0.8])  # ... 1e-4 on the training tasks
+    returns = np.ones((100, 4))
+    wide = summarise(frames, returns, members, {}, 1.0, returns, test, on_train, window=0.1)
+    narrow = summarise(frames, returns, members, {}, 1.0, returns, test, on_train, window=0.01)
+    assert wide["success_lr"] == 1e-4 and wide["metric_window"] == 0.1
+    np.testing.assert_allclose(wide["success_mean"], 0.4 * ramp[90:, 0].mean())  # chunks 91..100: > 90% of frames
+    np.testing.assert_allclose(narrow["success_mean"], 0.4 * ramp[-1, 0])  # the last chunk alone
+    np.testing.assert_allclose(wide["train_tasks_success_mean"], 0.8 * ramp[90:, 0].mean())
+    assert "last 10% of training" in wide["metric"]

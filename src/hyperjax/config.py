@@ -122,6 +122,8 @@ class Config:
     eval_split: str = F("train", "eval", "task variations evaluated: the training ones, or held-out test ones "
                         "(tasks with a split, e.g. Meta-World)", choices=("train", "test"))
     eval_episodes: int = F(0, "eval", "episodes per evaluation trial; 0: as in training", lo=0, hi=1000)
+    metric_window: float = F(0.01, "eval", "summary.json's metric: the mean over this last fraction of training "
+                             "(the paper's 1%; ML10: 10%)", lo=0.0, hi=1.0, lo_open=True)
 
     # --- host loop ---
     checkpoint_every: int = F(10, "run", "chunks between checkpoints ...", lo=1)

@@ -6,20 +6,22 @@ reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics
 `config.json`), names each by experiment (`<env>_<method>`), and writes
 
 * `table1.md` / `table1.png`: mean ± s.e. over seeds of the paper's metric (last 1% of
-  training), ours beside the paper's Table 1; in each column the best method and every method
+  training), ours beside the paper's Table 1 (of a method's learning rates, the best by that metric);
+  in each column the best method and every method
   not significantly different from it (two-tailed t-test, p = 0.05, scipy) are bold; seeds that
   diverged (non-finite loss or parameters) are counted in the cell and left out of mean and test;
 * `curves.png`: learning curves, one panel per environment, mean with a 68% band (± s.e.);
 * `scaling.png`: return vs base size and vs total parameters, where runs of several base sizes
   exist;
-* `table2.md`: Meta-World's meta-test success beside the paper's, where such runs exist;
+* `table2.md`: Meta-World's meta-test success beside the paper's, where such runs exist (of a method's
+  learning rates, the best on the training tasks, as the paper chose on ML10);
 * `claims.md`: the paper's claims held or not on these runs, with p-values (claims.py).
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +74,9 @@ class Run:
     returns: np.ndarray  # (C, seeds): the evaluation returns where the run evaluated, else the training returns
     per_seed: np.ndarray  # (seeds,) the metric per seed; NaN for a seed that diverged
     success: np.ndarray | None = None  # (seeds,) fraction of evaluation episodes solved, where the task has it
+    train_success: np.ndarray | None = None  # (seeds,) the same on training tasks, where evaluation was held out
+    lr: float | None = None  # the policy learning rate of these seeds
+    rates: int = 1  # learning rates its table cell chose among (`pick`)
 
     def cell(self, bold: bool) -> str:
         """`mean ± s.e.` over the seeds that did not diverge, saying how many did."""
@@ -105,20 +110,19 @@ class ReportError(RuntimeError):
 
 
 def load_run(d: Path) -> list[Run]:
-    """The finished run in directory `d`, one `Run` per method: a run of several initialisation schemes
-    (`--inits`) gives one per scheme. Its metric and curves are the evaluation returns where it evaluated (the
-    paper's metric), else the training returns. [] for a sweep or an experiment outside Table 1's naming;
-    RunDirError (one line) if its files are unreadable."""
+    """The finished run in directory `d`, one `Run` per method and learning rate: a run of several
+    initialisation schemes (`--inits`) or rates (`--lrs`) gives one per (scheme, rate). Its metric and curves
+    are the evaluation returns where it evaluated (the paper's metric), else the training returns. [] for an
+    experiment outside the tables' naming; RunDirError (one line) if its files are unreadable."""
     from hyperjax.rundir import RunDirError, read_config, read_json, read_metrics
 
     summary = read_json(d / "summary.json")
     try:
-        if len(summary.get("lrs", [None])) > 1:
-            return []  # learning-rate sweeps are reported by their own summary
         parts = split_name(summary["experiment"])
         if parts is None:
             return []
         per_member = {str(k): float(x) for k, x in summary["return_per_member"].items()}
+        lrs = [float(x) for x in summary.get("lrs") or []] or [None]
         float(summary["frames"])
     except (AttributeError, KeyError, TypeError, ValueError):
         raise RunDirError(f"{d / 'summary.json'} is not a run summary (missing or ill-typed fields)") from None
@@ -128,15 +132,23 @@ def load_run(d: Path) -> list[Run]:
     if set(labels) != set(per_member):
         raise RunDirError(f"{d}: metrics.csv's members ({', '.join(labels)}) are not summary.json's")
     config, inits = read_config(d), summary.get("inits") or []
+    success, on_train = summary.get("success_per_member"), summary.get("train_tasks_success_per_member")
+
+    def per_seed(values, mine):
+        return np.asarray([values[labels[i]] for i in mine], float) if values else None
+
     runs = []
     for init in inits if len(inits) > 1 else [None]:
-        mine = [i for i, label in enumerate(labels) if init is None or label.startswith(f"{init}_seed_")]
-        method = parts[1] if init is None else {"film": f"film_{init}", "standard": f"standard_{init}"}.get(
-            config.get("architecture"), init)
-        success = summary.get("success_per_member")
-        runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=init or config.get("init")),
-                        summary, frames, returns[:, mine], np.asarray([per_member[labels[i]] for i in mine]),
-                        np.asarray([success[labels[i]] for i in mine], float) if success else None))
+        for lr in lrs:
+            cell = "_".join(([init] if init else []) + ([f"lr{lr:g}"] if len(lrs) > 1 else []))  # Members.cell_name
+            mine = [i for i, label in enumerate(labels) if label.startswith(f"{cell}_seed_" if cell else "seed_")]
+            method = parts[1] if init is None else {"film": f"film_{init}", "standard": f"standard_{init}"}.get(
+                config.get("architecture"), init)
+            rate = lr if lr is not None else config.get("lr")
+            runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=init or config.get("init"),
+                            lr=rate), summary, frames, returns[:, mine],
+                            np.asarray([per_member[labels[i]] for i in mine]), per_seed(success, mine),
+                            per_seed(on_train, mine), rate))
     return runs
 
 
@@ -175,6 +187,24 @@ def bold_set(samples: dict[str, np.ndarray], p: float = 0.05) -> set[str]:
     return keep
 
 
+def _mean(x: np.ndarray | None) -> float:
+    x = np.asarray(x if x is not None else [], float)
+    return float(np.mean(x[np.isfinite(x)])) if np.isfinite(x).any() else -np.inf
+
+
+def pick(runs: list[Run], key, score) -> dict:
+    """{key(run): run} with one run per key: of a key's learning rates the one that scores best (`score(run)`,
+    higher is better), of runs at one rate the last read; its `rates` says how many rates competed."""
+    by_rate: dict = {}
+    for r in runs:
+        by_rate.setdefault(key(r), {})[r.lr] = r
+    return {k: replace(max(rates.values(), key=score), rates=len(rates)) for k, rates in by_rate.items()}
+
+
+def _lr_note(run: Run) -> str:
+    return f" (lr {run.lr:g})" if run.rates > 1 else ""
+
+
 def _fmt(mean: float, se: float, bold: bool = False) -> str:
     digits = 1 if abs(mean) < 100 else 0
     s = f"{mean:.{digits}f} ± {se:.{digits}f}"
@@ -198,10 +228,10 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
     experiment's own base size."""
     envs = [e for e in ENVS if any(r.env == e for r in runs)]
     methods = [m for m in METHOD_NAMES if any(r.method == m for r in runs)]
-    cells: dict[tuple[str, str], Run] = {}
-    for r in runs:
-        if (r.method, r.env) not in cells or r.config.get("base_size") == _registered_size(r):
-            cells[(r.method, r.env)] = r
+    registered = {(r.method, r.env) for r in runs if r.config.get("base_size") == _registered_size(r)}
+    cells: dict[tuple[str, str], Run] = pick(
+        [r for r in runs if (r.method, r.env) not in registered or r.config.get("base_size") == _registered_size(r)],
+        lambda r: (r.method, r.env), lambda r: _mean(r.per_seed))
     bolds = {e: bold_set({m: cells[(m, e)].per_seed for m in methods if (m, e) in cells}) for e in envs}
     header = "| method | " + " | ".join(f"{ENV_TITLES[e]} (ours) | {ENV_TITLES[e]} (paper)" for e in envs) + " |"
     lines = [header, "|---|" + "---|---|" * len(envs)]
@@ -209,7 +239,7 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
         row = [METHOD_NAMES[m]]
         for e in envs:
             r = cells.get((m, e))
-            row.append(r.cell(m in bolds[e]) if r else "")
+            row.append(r.cell(m in bolds[e]) + _lr_note(r) if r else "")
             paper = PAPER_TABLE1.get(m, {}).get(e)
             row.append(_fmt(*paper) if paper else "")
         lines.append("| " + " | ".join(row) + " |")
@@ -228,7 +258,8 @@ def table1(runs: list[Run]) -> tuple[str, list[str], list[str], dict]:
     md = "\n".join(lines) + "\n\nMean ± s.e. over seeds of the mean evaluation trial return (the policy's mode on " \
         "fresh tasks; the training return for runs without evaluation) over the last 1% of training " \
         "(over the seeds that did not diverge: a non-finite loss or parameters ends a seed). " \
-        "Bold: best, or not significantly different from the best (two-tailed t-test, p = 0.05).\n\n" + \
+        "Bold: best, or not significantly different from the best (two-tailed t-test, p = 0.05). Where a method " \
+        "ran at several learning rates, its cell is the best rate's by this metric (the rate in brackets).\n\n" + \
         "\n".join(notes) + "\n"
     return md, methods, envs, cells
 
@@ -343,12 +374,19 @@ def plot_scaling(points: dict, out: Path) -> None:
     plt.close(fig)
 
 
-def table2(runs: list[Run]) -> str | None:
-    """Markdown of Table 2 (meta-test success %, ours | paper) for the Meta-World runs; None if there are none."""
-    envs = [e for e in PAPER_TABLE2 if any(r.env == e and r.success is not None for r in runs)]
+def table2_cells(runs: list[Run]) -> dict[tuple[str, str], Run]:
+    """{(method, env): run} of the Meta-World runs; of several learning rates, the one with the best
+    train-task success (the paper's choice on ML10), or test success where a rate has no train-task figure."""
+    return pick([r for r in runs if r.success is not None and r.env in PAPER_TABLE2], lambda r: (r.method, r.env),
+                lambda r: _mean(r.train_success if r.train_success is not None else r.success))
+
+
+def table2(cells: dict[tuple[str, str], Run]) -> str | None:
+    """Markdown of Table 2 (meta-test success %, ours | paper) for the Meta-World runs (`table2_cells`); None if
+    there are none."""
+    envs = [e for e in PAPER_TABLE2 if any(env == e for _, env in cells)]
     if not envs:
         return None
-    cells = {(r.method, r.env): r for r in runs if r.success is not None}
     methods = [m for m in METHOD_NAMES if any((m, e) in cells for e in envs)]
     lines = ["| method | " + " | ".join(f"{TABLE2_TITLES[e]} (ours) | {TABLE2_TITLES[e]} (paper)" for e in envs) + " |",
              "|---|" + "---|---|" * len(envs)]
@@ -357,14 +395,19 @@ def table2(runs: list[Run]) -> str | None:
         row = [METHOD_NAMES[m]]
         for e in envs:
             r = cells.get((m, e))
-            row.append(_fmt(*mean_se(100 * r.success), m in bolds[e]) if r else "")
+            row.append(_fmt(*mean_se(100 * r.success), m in bolds[e]) + _lr_note(r) if r else "")
             paper = PAPER_TABLE2[e].get(m)
             row.append(_fmt(*paper) if paper else "")
         lines.append("| " + " | ".join(row) + " |")
+    window = {e: sorted({float(r.summary.get("metric_window", 0.01)) for (_, env), r in cells.items() if env == e})
+              for e in envs}
+    windows = ", ".join(f"{TABLE2_TITLES[e]} {100 * w:g}%" for e in envs for w in window[e])
     return "\n".join(lines) + ("\n\nMeta-test success %: mean ± s.e. over seeds of the fraction of evaluation "
                                "episodes (10 per trial, held-out test tasks) in which the task was solved at some "
-                               "step, over the last 1% of training. Bold: best, or not significantly different "
-                               "from the best (two-tailed t-test, p = 0.05).\n")
+                               f"step, over the last part of training ({windows}). Bold: best, or not significantly "
+                               "different from the best (two-tailed t-test, p = 0.05). Where a method ran at several "
+                               "learning rates, its cell is the rate (in brackets) with the best success on the "
+                               "training tasks, as the paper chose.\n")
 
 
 def write_claims(out: Path, samples: dict) -> None:
@@ -390,8 +433,9 @@ def report(root: Path, out: Path) -> Path:
     if not any(root.rglob("summary.json")):
         raise ReportError(f"no finished runs (summary.json) under {root}")
     runs = load_runs(root)
-    md2 = table2(runs)
-    success = {(r.method, r.env): 100 * r.success for r in runs if r.success is not None}
+    meta_world = table2_cells(runs)
+    md2 = table2(meta_world)
+    success = {key: 100 * r.success for key, r in meta_world.items()}
     if md2:
         out.mkdir(parents=True, exist_ok=True)
         (out / "table2.md").write_text("# Table 2: Meta-World, ours beside the paper\n\n" + md2)
@@ -410,7 +454,7 @@ def report(root: Path, out: Path) -> Path:
     write_claims(out, {1: {key: r.per_seed for key, r in cells.items()}, 2: success, 3: sizes})
     rows = [[c.strip() for c in line.strip("|").split("|")] for line in md.split("\n\n")[0].splitlines()]
     plot_table([rows[0]] + rows[2:], out / "table1.png")
-    plot_curves(runs, envs, out / "curves.png")
+    plot_curves(list(cells.values()), envs, out / "curves.png")
     points = scaling_points(runs)
     if points:
         plot_scaling(points, out / "scaling.png")

@@ -200,26 +200,37 @@ def cell_summaries(members: Members, per_member: np.ndarray, train_per_member: n
 
 def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverged: dict[str, int],
               train_seconds: float, eval_returns: np.ndarray | None = None,
-              eval_success: np.ndarray | None = None, train_tasks_success: np.ndarray | None = None) -> dict:
-    """The paper's metric per member (NaN: diverged): over the last 1% of training, the evaluation return where
-    the run evaluated, else the training return; per scheme and learning rate, the best rate, throughput; with
-    `eval_success`, the fraction of evaluation episodes solved over the same window (`success_*`), and with
-    `train_tasks_success` (held-out evaluation) the same evaluation's on training tasks (`train_tasks_success_*`)."""
+              eval_success: np.ndarray | None = None, train_tasks_success: np.ndarray | None = None,
+              window: float = 0.01) -> dict:
+    """The paper's metric per member (NaN: diverged): over the last `window` of training (a fraction of its
+    frames), the evaluation return where the run evaluated, else the training return; per scheme and learning
+    rate, the best rate, throughput; with
+    `eval_success`, the fraction of evaluation episodes solved over the same window (`success_*`, of the rate
+    `success_lr`), and with `train_tasks_success` (held-out evaluation) the same evaluation's on training tasks
+    (`train_tasks_success_*`), which then chooses `success_lr` (the paper's choice of rate on ML10)."""
     mask = DivergenceTracker(members.labels, diverged).mask
-    train_per_member = mask(final_metric(frames, returns))
+    train_per_member = mask(final_metric(frames, returns, window))
     evaluated = eval_returns is not None and eval_returns.size and np.isfinite(eval_returns).any()
-    per_member = mask(final_metric(frames, eval_returns)) if evaluated else train_per_member
+    per_member = mask(final_metric(frames, eval_returns, window)) if evaluated else train_per_member
     labels = members.labels
     success = {}
     if evaluated and eval_success is not None:
-        per_member_success = mask(final_metric(frames, eval_success))
-        best = cell_summaries(members, per_member, train_per_member)
-        seeds = next(m for init, lr, m in members.cells() if init == members.schemes[0] and lr == best["best_lr"])
-        success_mean, success_se = mean_se(per_member_success[seeds])
-        success = {"success_mean": success_mean, "success_se": success_se,
-                   "success_per_member": dict(zip(labels, (float(x) for x in per_member_success), strict=True))}
+        per_member_success = mask(final_metric(frames, eval_success, window))
+        on_train = None
         if train_tasks_success is not None and train_tasks_success.size:
-            on_train = mask(final_metric(frames, train_tasks_success))
+            on_train = mask(final_metric(frames, train_tasks_success, window))
+        # the rate whose success is reported: the best on training tasks where evaluation was held out (the paper's
+        # choice on ML10), else the best by the return metric
+        cells = [(lr, m) for init, lr, m in members.cells() if init == members.schemes[0]]
+        if on_train is not None:
+            lr, seeds = max(cells, key=lambda c: np.nan_to_num(mean_se(on_train[c[1]])[0], nan=-np.inf))
+        else:
+            best_lr = cell_summaries(members, per_member, train_per_member)["best_lr"]
+            lr, seeds = next(c for c in cells if c[0] == best_lr)
+        success_mean, success_se = mean_se(per_member_success[seeds])
+        success = {"success_mean": success_mean, "success_se": success_se, "success_lr": lr,
+                   "success_per_member": dict(zip(labels, (float(x) for x in per_member_success), strict=True))}
+        if on_train is not None:
             mean, se = mean_se(on_train[seeds])
             success |= {"train_tasks_success_mean": mean, "train_tasks_success_se": se,
                         "train_tasks_success_per_member": dict(zip(labels, (float(x) for x in on_train),
@@ -236,8 +247,10 @@ def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverge
         "diverged": dict(diverged),
         "metric": ("mean return of the evaluation trials (the policy's mode on fresh tasks)" if evaluated else
                    "mean training trial return (no evaluation ran)") +
-                  " over the last 1% of training, at least the last value; mean and s.e. over the seeds that did "
-                  "not diverge; train_return_*: the mean sampled training trial return over the same window",
+                  f" over the last {window * 100:g}% of training, at least the last value; mean and s.e. over the "
+                  "seeds that did not diverge; train_return_*: the mean sampled training trial return over the same "
+                  "window",
+        "metric_window": window,
         "env_steps_per_second": int(frames[-1]) * members.size / train_seconds if train_seconds > 0 else math.nan,
         "train_seconds": train_seconds,
     }
@@ -556,7 +569,7 @@ def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, device
     evals = series.get("eval_returns")
     summary = {"experiment": lp.experiment,
                **summarise(frames, returns, lp.members, lp.tracker.diverged, lp.train_seconds, evals,
-                           series.get("eval_success"), series.get("eval_train_success")),
+                           series.get("eval_success"), series.get("eval_train_success"), lp.config.metric_window),
                **timings, "host_seconds": lp.host_seconds, "checkpoints_saved": lp.policy.saves,
                "resumed_from_chunk": start.chunk or None, "jax_version": jax.__version__,
                "device": device_name(), "devices": devices, "processes": distributed.process_count(),
