@@ -102,7 +102,7 @@ def scripted_mjx(overrides: dict) -> dict:
 
             def body(carry, _):
                 s, o, any_s = carry
-                a = jax.vmap(pick_place_action)(o, s.task.goal)
+                a = jax.vmap(pick_place_action)(o, s.task.vec[:, 3:6])
                 s, o, _, _ = jax.vmap(env.step)(jax.random.split(jax.random.key(0), 50), s, a)
                 return (s, o, any_s | s.success), None
 

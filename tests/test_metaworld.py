@@ -220,7 +220,7 @@ def test_v2_reward_equals_native_metaworld_on_its_states():
     """`reward_v2` on native Meta-World's own states (scripted: reach, grasp, lift, place, success; then
     random actions) against its `reward_function_version="v2"` reward, every step."""
     import jax
-    from hyperjax_envs.metaworld.pick_place import PickPlaceTask, reward_v2
+    from hyperjax_envs.metaworld.families.objects import reward_v2
 
     f = jax.jit(reward_v2)
     env, mw_tasks = native.make_ml1("train", seed=0, reward_function_version="v2")
@@ -230,13 +230,12 @@ def test_v2_reward_equals_native_metaworld_on_its_states():
     for i, kind, steps in ((0, "scripted", 150), (3, "scripted", 150), (5, "random", 100)):
         env.set_task(mw_tasks[i])
         obs, _ = env.reset()
-        task = PickPlaceTask(np.int32(i), np.float32(vecs[i, :3]), np.float32(vecs[i, 3:]))
         for _ in range(steps):
             a = scripted_action(obs, vecs[i, 3:]) if kind == "scripted" else rng.uniform(-1, 1, 4)
             obs, r, _, _, info = env.step(a)
             pads = np.stack([env.get_body_com("leftpad"), env.get_body_com("rightpad")])
-            ours, to_goal = f(np.float32(obs), np.float32(env.tcp_center), np.float32(pads), np.float32(a), task,
-                              np.float32(env.init_tcp))
+            ours, to_goal = f(np.float32(obs), np.float32(env.tcp_center), np.float32(pads), np.float32(a),
+                              np.float32(vecs[i, :3]), np.float32(vecs[i, 3:]), np.float32(env.init_tcp))
             got.append(float(ours)), want.append(r)
             assert (float(to_goal) <= 0.07) == (info["success"] > 0)
             solved |= info["success"] > 0

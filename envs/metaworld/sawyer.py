@@ -110,7 +110,8 @@ class Placement(NamedTuple):
 
 @dataclass(frozen=True)
 class Family:
-    """One Meta-World v2 task class. Subclasses set the class variables and implement the four methods;
+    """One Meta-World v2 task class. Subclasses set the class variables and implement the four methods
+    `place`, `objects`, `constants` and `reward` (and may override `model` and `draw`);
     `vec` is the task's vector (the class's `_random_reset_space` draw), `k` the dict `constants` returns,
     `init_tcp` the fingertips' midpoint after the hand reset."""
 
@@ -122,6 +123,11 @@ class Family:
     hand_low: ClassVar[tuple] = (-0.5, 0.40, 0.05)  # the mocap's box
     hand_high: ClassVar[tuple] = (0.5, 1.0, 0.5)
     reset_kinematics: ClassVar[bool] = True  # native reset's last act is a kinematics pass (`set_state`)
+
+    def model(self, hand_mesh_collision: bool, iterations: int, ls_iterations: int) -> mujoco.MjModel:
+        """The class's MJX-collidable scene (default `scene.mjx_scene`'s); read-only."""
+        return scene.mjx_scene(self.scene, hand_mesh_collision=hand_mesh_collision, iterations=iterations,
+                               ls_iterations=ls_iterations)
 
     def draw(self, rng: np.random.RandomState) -> np.ndarray:
         """One `reset_model`'s draws of the task vector from `rng` (Meta-World's global NumPy generator);
@@ -182,8 +188,7 @@ class Compiled(NamedTuple):
 
 @functools.cache
 def compiled(family: Family, hand_mesh_collision: bool, iterations: int, ls_iterations: int) -> Compiled:
-    m = scene.mjx_scene(family.scene, hand_mesh_collision=hand_mesh_collision, iterations=iterations,
-                        ls_iterations=ls_iterations)
+    m = family.model(hand_mesh_collision, iterations, ls_iterations)
     d = scene.hand_reset(m, np.array(family.hand_init))
     before_last = scene.hand_reset(m, np.array(family.hand_init), scene.HAND_RESET_STEPS * scene.FRAME_SKIP - 1)
     ids = Ids.of(m)

@@ -9,7 +9,6 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 import numpy as np
 from hyperjax_envs.metaworld import scene, shaping
-from hyperjax_envs.metaworld.pick_place import PickPlaceTask, reward_v2
 from hyperjax_envs.metaworld.sawyer import Family, Placement, geom_quat, pad_objects, pads, quat_from_matrix, tcp_center
 
 TARGET_RADIUS = 0.05
@@ -105,14 +104,94 @@ class Push(Family):
 F32_HAND_INIT = (0.0, float(np.float32(0.6)), float(np.float32(0.2)))  # hand_init_pos given as float32 natively
 
 
+SUCCESS_RADIUS = 0.07  # pick-place's success: the puck within this of the goal
+LIFT_THRESHOLD = 0.04  # v1: the height above its rest the puck must be lifted to
+
+
+def _caging_v2(obj, tcp, pads_, grip, obj_init_pos, init_tcp):
+    """Pick-place v2's grasp term: the pads caging the puck in y, the fingertips over it in x-z (its margin
+    from the reset positions), and the gripper command closing once the cage is nearly complete.
+
+    The pads' margins use their current positions: Meta-World's `init_left_pad` / `init_right_pad` are views
+    of the live body positions (gymnasium's `get_body_com` returns `data.body(name).xpos`, checked on
+    metaworld 3.1.1), so that is what native Meta-World computes."""
+    pad_margin, xz_margin, obj_radius = 0.05, 0.005, 0.015
+    caging = []
+    for delta in (pads_[0, 1] - obj[1], obj[1] - pads_[1, 1]):  # left pad, right pad to the puck, in y
+        margin = jnp.abs(jnp.abs(delta) - pad_margin)
+        caging.append(shaping.tolerance(delta, obj_radius, pad_margin, margin))
+    y_caging = shaping.hamacher(*caging)
+    xz = np.array([0, 2])
+    xz_margin_reset = jnp.linalg.norm(obj_init_pos[xz] - init_tcp[xz]) - xz_margin
+    xz_caging = shaping.tolerance(jnp.linalg.norm(tcp[xz] - obj[xz]), 0.0, xz_margin, xz_margin_reset)
+    caged = shaping.hamacher(y_caging, xz_caging)
+    gripping = jnp.where(caged > 0.97, jnp.clip(grip, 0.0, 1.0), 0.0)
+    return (shaping.hamacher(caged, gripping) + caged) / 2.0
+
+
+def reward_v2(obs, tcp, pads_, action, obj_init_pos, goal, init_tcp):
+    """(reward, puck-goal distance) of Meta-World's pick-place v2 reward (metaworld 3.x's
+    `reward_function_version="v2"`): the grasp term and-ed (Hamacher) with being in place, plus 1 + 5 x in
+    place while lifted in the closed gripper, and 10 once within 0.05 of the goal. `obs` is this step's
+    observation, `tcp` the fingertips' midpoint, `pads_ (2, 3)` the left and right pad positions, `action` the
+    unclipped action; `obj_init_pos` the puck's reset position, `init_tcp` the fingertips' midpoint after the
+    hand reset."""
+    obj, opened = obs[4:7], obs[3]
+    to_goal = jnp.linalg.norm(obj - goal)
+    in_place = shaping.tolerance(to_goal, 0.0, 0.05, jnp.linalg.norm(obj_init_pos - goal))
+    grasped = _caging_v2(obj, tcp, pads_, action[-1], obj_init_pos, init_tcp)
+    reward = shaping.hamacher(grasped, in_place)
+    lifted = (jnp.linalg.norm(obj - tcp) < 0.02) & (opened > 0) & (obj[2] - 0.01 > obj_init_pos[2])
+    reward = jnp.where(lifted, reward + 1.0 + 5.0 * in_place, reward)
+    return jnp.where(to_goal < 0.05, 10.0, reward), to_goal
+
+
+def reward_v1(obj, tcp, grip, goal, obj_height, max_placing_dist, init_tcp):
+    """(reward, puck-goal distance) of Meta-World v1's pick-place reward as metaworld 3.x computes it
+    (`reward_function_version="v1"`): reach + pick + place terms, the lift target (`heightTarget`) the puck's
+    height at reset + 0.04. "Pick completed" is re-evaluated each step, as in metaworld 3.x (v1's own env
+    latched it for the episode); the reach term's gripper bonus max(grip, 0) / 50 uses the raw action."""
+    height_target = obj_height + LIFT_THRESHOLD
+    reach = jnp.linalg.norm(obj - tcp)
+    placing = jnp.linalg.norm(obj - goal)
+    reach_xy = jnp.linalg.norm(obj[:2] - tcp[:2])
+    z_rew = jnp.abs(tcp[2] - init_tcp[2])
+    reach_rew = jnp.where(reach_xy < 0.05, -reach, -reach_xy - 2.0 * z_rew)
+    reach_rew = jnp.where(reach < 0.05, -reach + jnp.maximum(grip, 0.0) / 50.0, reach_rew)
+    picked = obj[2] >= height_target - 0.01
+    dropped = (obj[2] < obj_height + 0.005) & (placing > 0.02) & (reach > 0.02)
+    lifting = (reach < 0.1) & (obj[2] > obj_height + 0.005)
+    lift_rew = jnp.where(lifting, 100.0 * jnp.minimum(height_target, obj[2]), 0.0)
+    pick_rew = jnp.where(picked & ~dropped, 100.0 * height_target, lift_rew)
+    place = 1000.0 * (max_placing_dist - placing) + 1000.0 * (
+        jnp.exp(-(placing**2) / 0.01) + jnp.exp(-(placing**2) / 0.001))
+    place_rew = jnp.where(picked & (reach < 0.1) & ~dropped, jnp.maximum(place, 0.0), 0.0)
+    return reach_rew + pick_rew + place_rew, placing
+
+
 @dataclass(frozen=True)
 class PickPlace(Family):
-    """pick-place-v3: pick the puck up and carry it to a hidden goal in the air (`pick_place.reward_v2`)."""
+    """pick-place-v3: pick the puck up and carry it to a hidden goal in the air; solved with the puck within
+    0.07 of the goal. `reward_version` "v2" (`reward_v2`, ML10's) or "v1" (`reward_v1`, Meta-World v1's, which
+    the paper's ML1 Pick-Place ran). The scene is `scene.mjx_model`'s (the puck a `puck_sides`-gon prism, pairs
+    that never touch natively excluded; `wall_contacts` / `finger_table_contacts` False exclude more)."""
 
     name = "pick-place-v3"
     scene = "sawyer_pick_place_v3.xml"
     low = (-0.1, 0.6, 0.02, -0.1, 0.8, 0.05)
     high = (0.1, 0.7, 0.02, 0.1, 0.9, 0.3)
+    reward_version: str = "v2"
+    puck_sides: int = 16
+    wall_contacts: bool = True
+    finger_table_contacts: bool = True
+
+    def __post_init__(self):
+        if self.reward_version not in ("v1", "v2"):
+            raise ValueError(f"reward_version {self.reward_version!r} is not implemented; valid: 'v1', 'v2'")
+
+    def model(self, hand_mesh_collision, iterations, ls_iterations):
+        return scene.mjx_model(self.puck_sides, hand_mesh_collision, self.wall_contacts, self.finger_table_contacts,
+                               iterations, ls_iterations)
 
     def draw(self, rng):
         return _redraw_until_apart(self, rng)
@@ -124,12 +203,23 @@ class PickPlace(Family):
         return _puck(d, ids)
 
     def constants(self, d, vec, ids, init_tcp):
-        return {"obj_init": jnp.asarray(vec[:3]), "target": jnp.asarray(vec[3:6])}
+        obj_init, goal = jnp.asarray(vec[:3]), jnp.asarray(vec[3:6])
+        k = {"obj_init": obj_init, "target": goal}
+        if self.reward_version == "v1":
+            height = d.geom_xpos[ids.geom["objGeom"], 2]  # the puck geom's height at rest
+            lifted_start = jnp.concatenate([obj_init[:2], (height + LIFT_THRESHOLD)[None]])
+            k |= {"obj_height": height,
+                  "max_placing_dist": jnp.linalg.norm(lifted_start - goal) + height + LIFT_THRESHOLD}
+        return k
 
     def reward(self, d, obs, action, k, ids, init_tcp):
-        task = PickPlaceTask(jnp.int32(-1), k["obj_init"], k["target"])  # the index is unused by the reward
-        reward, to_goal = reward_v2(obs, tcp_center(d, ids), pads(d, ids), action, task, init_tcp)
-        return reward, to_goal <= 0.07
+        if self.reward_version == "v1":
+            reward, to_goal = reward_v1(obs[4:7], tcp_center(d, ids), action[3], k["target"], k["obj_height"],
+                                        k["max_placing_dist"], init_tcp)
+        else:
+            reward, to_goal = reward_v2(obs, tcp_center(d, ids), pads(d, ids), action, k["obj_init"], k["target"],
+                                        init_tcp)
+        return reward, to_goal <= SUCCESS_RADIUS
 
 
 def _rect_prism(curr, zero, one):
