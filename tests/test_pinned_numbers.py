@@ -6,14 +6,20 @@ multiset does not depend on leaf names or tree order, so moving parameters betwe
 any change of a value breaks it. A change that is meant to change the numbers (a fix of the science) re-pins
 with `python tests/test_pinned_numbers.py --write` and says why in its commit message.
 
-Pins are exact only for the library versions they were written with (XLA's CPU code generation may change
-between releases): with other versions of jax/jaxlib the test is skipped, saying so.
+Pins are exact only for the library versions and the CPU they were written with: XLA's CPU code generation
+changes between releases and follows the host's instruction set (the same commit gives other digests on an AMD
+EPYC with AVX2 than on the Intel Xeon the first pins came from). `pins.json` holds one set of pins per
+(jax/jaxlib versions, CPU); an entry's `cpu` lists what it was written on (`machine()`: the vendor and the
+vector-ISA flags), and it applies where every field it lists matches. Without an entry for this machine the test
+is skipped, saying so; `--write` adds this machine's entry (or replaces it) and keeps the others. Write pins for a
+new machine only from a commit whose numbers are pinned on another, so that a pin never absorbs a change.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import platform
 import sys
 from pathlib import Path
 
@@ -37,8 +43,32 @@ CASES = {
 }
 
 
+ISA_FLAGS = ("avx", "avx2", "fma", "avx512f", "avx512bw", "avx512vl", "avx512_vnni", "avx512_bf16", "amx_tile")
+
+
 def versions() -> dict:
     return {"jax": jax.__version__, "jaxlib": jaxlib.__version__}
+
+
+def machine() -> dict:
+    """The CPU's vendor and which of `ISA_FLAGS` it has (Linux's /proc/cpuinfo; elsewhere `platform`)."""
+    try:
+        info = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return {"vendor": platform.processor() or platform.machine()}
+    fields = dict(line.split(":", 1) for line in info.splitlines() if ":" in line)
+    fields = {k.strip(): v.strip() for k, v in fields.items()}
+    flags = set(fields.get("flags", "").split())
+    return {"vendor": fields.get("vendor_id", platform.machine()), "isa": [f for f in ISA_FLAGS if f in flags]}
+
+
+def pins_here(entries: list) -> dict | None:
+    """The entry of `entries` written with these versions on a CPU like this one, if any."""
+    here = machine()
+    for entry in entries:
+        if entry["versions"] == versions() and all(here.get(k) == v for k, v in entry["cpu"].items()):
+            return entry
+    return None
 
 
 def learned_parameters(state) -> list:
@@ -62,13 +92,25 @@ SLOW = {"cheetah_dir_standard", "grid_rl2_hfi"}  # the reference cheetah compile
 
 @pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW else n for n in sorted(CASES)])
 def test_fixed_seed_parameters_are_bit_identical_to_the_pin(name):
-    pins = json.loads(PINS.read_text())
-    if pins["versions"] != versions():
-        pytest.skip(f"pins were written with {pins['versions']}, this is {versions()}")
-    assert digest(name) == pins["cases"][name]
+    entry = pins_here(json.loads(PINS.read_text())["pins"])
+    if entry is None:
+        pytest.skip(f"no pins for {versions()} on {machine()} (python tests/test_pinned_numbers.py --write)")
+    assert digest(name) == entry["cases"][name]
+
+
+def test_pins_apply_by_versions_and_every_cpu_field_they_list():
+    here = {"versions": versions(), "cpu": machine(), "cases": {}}
+    other_cpu = {**here, "cpu": {"vendor": "a vendor that is not this one"}}
+    vendor_only = {**here, "cpu": {"vendor": machine()["vendor"]}}
+    old_jax = {**here, "versions": {"jax": "0.0.1", "jaxlib": "0.0.1"}}
+    assert pins_here([other_cpu, old_jax, here]) is here
+    assert pins_here([vendor_only]) is vendor_only
+    assert pins_here([other_cpu, old_jax]) is None
 
 
 if __name__ == "__main__" and sys.argv[1:] == ["--write"]:
-    PINS.write_text(json.dumps({"versions": versions(), "cases": {n: digest(n) for n in sorted(CASES)}}, indent=1)
-                    + "\n")
-    print(f"wrote {PINS}")
+    entries = json.loads(PINS.read_text())["pins"] if PINS.exists() else []
+    mine = {"versions": versions(), "cpu": machine(), "cases": {n: digest(n) for n in sorted(CASES)}}
+    entries = [e for e in entries if not (e["versions"] == mine["versions"] and e["cpu"] == mine["cpu"])] + [mine]
+    PINS.write_text(json.dumps({"pins": entries}, indent=1) + "\n")
+    print(f"wrote {PINS}: {len(entries)} machine(s)")
