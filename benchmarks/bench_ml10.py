@@ -4,6 +4,7 @@ native Meta-World per class (one core).
     python benchmarks/bench_ml10.py                         # MJX, every class at 1024 envs, then the mixture
     python benchmarks/bench_ml10.py --envs 64 --steps 10 --classes reach-v3 door-open-v3
     python benchmarks/bench_ml10.py --native                # native Meta-World, every class, one core
+    python benchmarks/bench_ml10.py --all-pairs --no-mixture   # MJX colliding every candidate pair (no census)
 
 MJX: `envs` environments of one class on its task variations (the mixture: ML10's train split, `envs` trials
 divided among the ten classes as the trainer divides them), `steps` env steps (5 physics steps each) of uniform
@@ -109,6 +110,8 @@ def main(argv=None) -> int:
     p.add_argument("--no-mixture", action="store_true", help="skip the mixed train distribution")
     p.add_argument("--native", action="store_true", help="time native Meta-World instead (one core)")
     p.add_argument("--native-steps", type=int, default=2000)
+    p.add_argument("--all-pairs", action="store_true",
+                   help="MJX: collide every candidate body pair (no contact census, `contacts.TOUCHING`)")
     args = p.parse_args(argv)
     split_of = dict(every)
     unknown = [c for c in args.classes if c not in split_of]
@@ -121,15 +124,23 @@ def main(argv=None) -> int:
             print(f"| {name} | {bench_native(name, split_of[name], args.native_steps):,.0f} |", flush=True)
         return 0
     import jax
+    from hyperjax_envs.metaworld import contacts
+    from mujoco.mjx._src import collision_driver
 
-    print(f"device: {jax.devices()[0].device_kind}, {args.envs} envs, {args.steps} steps per call")
-    print("| class | compile s | MJX env-steps/s |\n|---|---:|---:|")
+    if args.all_pairs:
+        contacts.TOUCHING.clear()  # `Family.model` then excludes no pair
+    from hyperjax_envs.metaworld.families import FAMILIES
+
+    pairs = "every candidate pair" if args.all_pairs else "the census's pairs"
+    print(f"device: {jax.devices()[0].device_kind}, {args.envs} envs, {args.steps} steps per call, {pairs}")
+    print("| class | geom pairs | compile s | MJX env-steps/s |\n|---|---:|---:|---:|")
     for name in args.classes:
+        n_pairs = len(list(collision_driver.geom_pairs(FAMILIES[name].model(False, 50, 50))))
         compile_s, sps = bench_class(name, split_of[name], args.envs, args.steps)
-        print(f"| {name} | {compile_s:.0f} | {sps:,.0f} |", flush=True)
+        print(f"| {name} | {n_pairs} | {compile_s:.0f} | {sps:,.0f} |", flush=True)
     if not args.no_mixture:
         compile_s, sps = bench_mixture(args.envs, args.steps)
-        print(f"| ML10 train mixture | {compile_s:.0f} | {sps:,.0f} |", flush=True)
+        print(f"| ML10 train mixture | | {compile_s:.0f} | {sps:,.0f} |", flush=True)
     return 0
 
 

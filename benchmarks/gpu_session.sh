@@ -10,8 +10,10 @@ set -u
 source benchmarks/device_setup.sh > "$OUT/setup.log" 2>&1 || { cat "$OUT/setup.log"; exit 1; }
 nvidia-smi --query-gpu=name,memory.total --format=csv | tee "$OUT/gpu.txt"
 quiet() { grep -v "warp"; }
-timeout 170 python3 benchmarks/bench_envs.py --modes raw --model reference,brax 2>&1 | quiet | tee "$OUT/bench_envs.txt"
-timeout 150 python3 benchmarks/bench_members.py 2>&1 | quiet | tee "$OUT/bench_members.txt"
-timeout 120 python3 benchmarks/kaiming_diagnosis.py cheetah_dir_kaiming cheetah_dir_kaiming+large_batch 2>&1 | quiet \
-  | tee "$OUT/kaiming.txt"
-timeout 120 python3 benchmarks/bench_metaworld.py --envs 1024 4096 2>&1 | quiet | tee "$OUT/bench_metaworld.txt"
+# bounds from session 26 (H200): the defaults' 1000 steps x 3 reps x 3 batches gave 2 of 8 rows in 170 s, the
+# members program no row in 150 s, the large-batch Kaiming check none in 77 s
+timeout 150 python3 benchmarks/bench_envs.py --modes raw --model reference,brax --batch 4096 --steps 100 --reps 2 2>&1 \
+  | quiet | tee "$OUT/bench_envs.txt"
+timeout 220 python3 benchmarks/bench_members.py --chunks 2 2>&1 | quiet | tee "$OUT/bench_members.txt"
+timeout 100 python3 benchmarks/kaiming_diagnosis.py cheetah_dir_kaiming+large_batch 2>&1 | quiet | tee "$OUT/kaiming.txt"
+timeout 80 python3 benchmarks/bench_metaworld.py --envs 4096 2>&1 | quiet | tee "$OUT/bench_metaworld.txt"

@@ -140,3 +140,42 @@ def test_scene_prisms_fill_their_cylinders(xml):
         np.testing.assert_allclose(np.abs(local[:, 2]), half, atol=1e-6, err_msg=ours.geom(p).name)
         np.testing.assert_allclose(np.linalg.norm(local[:, :2], axis=1), radius, atol=1e-6, err_msg=ours.geom(p).name)
         assert ours.geom_contype[p] == ref.geom_contype[c] and ours.geom_conaffinity[p] == ref.geom_conaffinity[c]
+
+
+def _body_pairs(m) -> set:
+    """The sorted (body, body) name pairs among MJX's candidate geom pairs of `m` (its collision driver's list)."""
+    from hyperjax_envs.metaworld import scene
+    from mujoco.mjx._src import collision_driver
+
+    return {tuple(sorted((scene.body_label(m, m.geom_bodyid[g1]), scene.body_label(m, m.geom_bodyid[g2]))))
+            for g1, g2, _ in collision_driver.geom_pairs(m)}
+
+
+@pytest.mark.parametrize("name,split", [c for c in IMPLEMENTED if c[0] != "pick-place-v3"])
+def test_mjx_scene_collides_what_touches_natively(name, split):
+    """A class's MJX scene drops from collision detection exactly the body pairs that neither touched in the
+    native census (`contacts.TOUCHING`) nor pair a finger with what it can reach, and keeps every pair that
+    touched; then one further native episode of each stream (the scripted policy's, uniform random actions),
+    on a task the census did not use, touches only pairs that the MJX scene still collides."""
+    from hyperjax_envs.metaworld import contacts, scene
+
+    family = FAMILIES[name]
+    full = _body_pairs(scene.mjx_scene(family.scene))
+    pruned = _body_pairs(family.model(False, 50, 50))
+    touching = set(contacts.TOUCHING[name])
+    assert pruned == {p for p in full if p in touching or scene._finger_reachable(*p)}
+    assert len(pruned) < len(full)
+    hand = {"right_hand"}  # its mesh collides in neither MJX scene (`scene.mjx_scene`'s hand_mesh_collision)
+    rng = np.random.default_rng(1)
+    for stream in ("scripted", "random"):
+        env, obs, _ = native_env(name, split, 40)
+        policy = scripted_policy(name)
+        m, d = env.model, env.data
+        for _ in range(500):
+            seen = np.array(obs)
+            seen[-3:] = env._target_pos
+            a = policy.get_action(seen) if stream == "scripted" else rng.uniform(-1, 1, 4)
+            obs, *_ = env.step(np.clip(a, -1, 1))
+            for c in d.contact[: d.ncon]:
+                pair = tuple(sorted(scene.body_label(m, m.geom_bodyid[g]) for g in (c.geom1, c.geom2)))
+                assert pair in pruned or set(pair) & hand, (stream, pair)

@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import mujoco
 import numpy as np
-from hyperjax_envs.metaworld import scene
+from hyperjax_envs.metaworld import contacts, scene
 from hyperjax_envs.mujoco import base  # noqa: F401  (CPU Cholesky lowering for MJX)
 from mujoco import mjx
 
@@ -125,9 +125,10 @@ class Family:
     reset_kinematics: ClassVar[bool] = True  # native reset's last act is a kinematics pass (`set_state`)
 
     def model(self, hand_mesh_collision: bool, iterations: int, ls_iterations: int) -> mujoco.MjModel:
-        """The class's MJX-collidable scene (default `scene.mjx_scene`'s); read-only."""
+        """The class's MJX-collidable scene (default `scene.mjx_scene`'s, colliding only the body pairs that
+        touched in native Meta-World, `contacts.TOUCHING`); read-only."""
         return scene.mjx_scene(self.scene, hand_mesh_collision=hand_mesh_collision, iterations=iterations,
-                               ls_iterations=ls_iterations)
+                               ls_iterations=ls_iterations, touching=contacts.TOUCHING.get(self.name))
 
     def draw(self, rng: np.random.RandomState) -> np.ndarray:
         """One `reset_model`'s draws of the task vector from `rng` (Meta-World's global NumPy generator);

@@ -18,6 +18,12 @@ no function for a geom pair of the scene (checked by `mjx.put_model`):
 * the Sawyer's `right_hand` mesh (6,693 vertices; the only other colliding mesh besides the inert
   `right_l6`, whose contype/conaffinity match nothing) collides only if `hand_mesh_collision`.
 
+`mjx_scene(name, ...)` makes any other Sawyer scene (ML10's classes) collidable by the same edits and, given a
+class's census of body pairs seen in contact in native Meta-World (`contacts.TOUCHING`, written by
+`benchmarks/contact_census.py`), excludes every other body pair: MJX has no broad phase and runs every candidate
+pair's narrow phase at every step. A deviation where a policy makes a contact the census never saw (a finger
+against a retaining wall, say): native Meta-World would collide it, MJX lets it pass.
+
 Solver options are Meta-World's (Newton, 50 iterations, 50 line-search iterations, elliptic cones,
 timestep 0.0025) unless `iterations` / `ls_iterations` say otherwise.
 """
@@ -96,13 +102,27 @@ def _hand_mesh_off(m: mujoco.MjModel) -> None:
             m.geom_contype[g] = m.geom_conaffinity[g] = 0
 
 
+def body_label(m: mujoco.MjModel, body: int) -> str:
+    """A body's name, or `body<id>` for an unnamed one (ids are the native scene's: the edits add no body)."""
+    return m.body(body).name or f"body{body}"
+
+
+def _finger_reachable(b1: str, b2: str) -> bool:
+    """One finger body and something other than the floor (`world`), the retaining walls or another finger."""
+    return (b1 in FINGER_BODIES) != (b2 in FINGER_BODIES) and not {b1, b2} & {"world", "RetainingWall"}
+
+
 @functools.cache
 def mjx_scene(name: str, hand_mesh_collision: bool = False, iterations: int = 50, ls_iterations: int = 50,
-              cylinder_sides: int = 16) -> mujoco.MjModel:
+              cylinder_sides: int = 16, touching: tuple | None = None) -> mujoco.MjModel:
     """Any Sawyer scene made MJX-collidable by the same three edits as pick-place's (module docstring): every
     colliding cylinder collides as an inscribed `cylinder_sides`-gon prism (named `<geom or body>_prism<i>`),
     the finger boxes' contact margins are 0 (MJX has no margin for mesh pairs), and the hand mesh collides
-    only if `hand_mesh_collision`. No pair is excluded. Cached: treat the result as read-only."""
+    only if `hand_mesh_collision`. With `touching` (sorted pairs of `body_label`s, e.g. a class's entry of
+    `contacts.TOUCHING`), every other pair of bodies with colliding geoms is excluded, but a finger body keeps
+    its pairs with everything except the floor, the retaining walls and the other fingers (what a policy can
+    reach; ML1's `mjx_model` excludes the same); without `touching`, no pair is excluded.
+    Cached: treat the result as read-only."""
     spec = mujoco.MjSpec.from_file(scene_path(f"sawyer_xyz/{name}"))
     compiled = spec.compile()
     cylinders = [(g, g.id) for g in spec.geoms
@@ -111,6 +131,18 @@ def mjx_scene(name: str, hand_mesh_collision: bool = False, iterations: int = 50
         _prism(spec, compiled, g, geom_id, cylinder_sides, f"{g.name or g.parent.name}_prism{i}")
     for finger in FINGER_BOXES:
         spec.geom(finger).margin = 0.0
+    if touching is not None:
+        colliding = sorted({compiled.geom_bodyid[g] for g in range(compiled.ngeom)
+                            if compiled.geom_contype[g] or compiled.geom_conaffinity[g]})
+        keep = set(touching)
+        for b in colliding:
+            spec.bodies[b].name = body_label(compiled, b)  # an exclude names its bodies
+        for i, b1 in enumerate(colliding):
+            for b2 in colliding[i + 1:]:
+                pair = tuple(sorted((body_label(compiled, b1), body_label(compiled, b2))))
+                if pair not in keep and not _finger_reachable(*pair):
+                    ex = spec.add_exclude()
+                    ex.bodyname1, ex.bodyname2 = spec.bodies[b1].name, spec.bodies[b2].name
     m = _fix_welds(spec.compile())
     if not hand_mesh_collision:
         _hand_mesh_off(m)
