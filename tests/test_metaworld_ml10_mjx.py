@@ -20,6 +20,14 @@ OBS_TOLERANCE = {"hand": (slice(0, 3), 2e-3), "gripper": (slice(3, 4), 3e-2), "o
 TASKS = (0, 17)
 STEPS = 60
 THRESHOLD_STEPS = 2  # steps per episode whose reward may differ by a threshold crossed a step apart
+# Known deviations, measured (session 25): door-open's scripted replay drifts once the fingers slide along the
+# handle bar (`door_link_prism1`, from step ~18: hand 0.0007 -> 0.011 by step 36, then the door opens at another
+# time). Native MuJoCo on the same edited model tracks native Meta-World (hand within 0.001 to step 37), so it is
+# MJX's contacts: its box-mesh `convex_convex` emits 4 contacts per finger box and bar, some exact duplicates,
+# where native emits 2; 200 solver iterations change nothing.
+DEVIATES = {"door-open-v3": "MJX's box-mesh contacts on the handle bar (4 per pair, duplicates) vs native's 2"}
+REPLAYED = [pytest.param(n, s, marks=pytest.mark.xfail(strict=True, reason=DEVIATES[n])) if n in DEVIATES else (n, s)
+            for n, s in IMPLEMENTED]
 
 
 def mjx_env(name: str, split: str):
@@ -44,7 +52,7 @@ def test_mjx_reset_matches_native(name, split):
     assert np.all(np.asarray(obs)[:, -3:] == 0)  # goal hidden
 
 
-@pytest.mark.parametrize("name,split", IMPLEMENTED)
+@pytest.mark.parametrize("name,split", REPLAYED)
 def test_mjx_steps_match_native(name, split):
     """Task 0 under the scripted policy's actions, task 17 under random actions, replayed through MJX: per step
     the observation parts within `OBS_TOLERANCE`; the reward within 2% of the episode's largest |reward| at every
