@@ -1,7 +1,7 @@
 """Which body pairs of each ML10 scene ever touch in native Meta-World: writes `envs/metaworld/contacts.py`.
 
 MJX has no broad phase: it runs the narrow phase of every candidate geom pair at every step, and the ML10
-scenes have 38-188 candidate pairs (fingers against the floor plane, the retaining walls, each other; a door's
+scenes have 38-303 candidate geom pairs (fingers against the floor plane, the retaining walls, each other; a door's
 geoms against the walls) where ML1's pruned pick-place has 5. `scene.mjx_scene` excludes every body pair
 that this census never saw in contact.
 
@@ -38,29 +38,10 @@ TOUCHING: dict[str, tuple[tuple[str, str], ...]] = {{
 
 def census(name: str, split: str, tasks: int, noise: float, rng: np.random.Generator) -> set:
     sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
-    from hyperjax_envs.metaworld import scene
-    from test_metaworld_ml10 import native_env, scripted_policy
+    from test_metaworld_ml10 import native_contacts
 
-    seen = set()
-    for i in range(tasks):
-        for stream in ("scripted", "noisy", "random"):
-            env, obs, _ = native_env(name, split, i)
-            policy = scripted_policy(name)
-            m, d = env.model, env.data
-            for _ in range(HORIZON):
-                if stream == "random":
-                    a = rng.uniform(-1, 1, 4)
-                else:
-                    full = np.array(obs)
-                    full[-3:] = env._target_pos
-                    a = policy.get_action(full)
-                    if stream == "noisy":
-                        a = a + rng.normal(0.0, noise, 4)
-                obs, *_ = env.step(np.clip(a, -1, 1))
-                for c in d.contact[: d.ncon]:
-                    bodies = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
-                    seen.add(tuple(sorted(scene.body_label(m, b) for b in bodies)))
-    return seen
+    return set().union(*(native_contacts(name, split, i, stream, rng, noise, HORIZON)
+                         for i in range(tasks) for stream in ("scripted", "noisy", "random")))
 
 
 def main(argv=None) -> int:

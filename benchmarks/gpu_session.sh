@@ -10,8 +10,8 @@ set -u
 source benchmarks/device_setup.sh > "$OUT/setup.log" 2>&1 || { cat "$OUT/setup.log"; exit 1; }
 nvidia-smi --query-gpu=name,memory.total --format=csv | tee "$OUT/gpu.txt"
 quiet() { grep -v "warp"; }
-# bounds from session 26 (H200): the defaults' 1000 steps x 3 reps x 3 batches gave 2 of 8 rows in 170 s, the
-# members program no row in 150 s, the large-batch Kaiming check none in 77 s
+# each script sized to print all its rows within its timeout, the four within one 600 s call (BENCHMARKS.md,
+# session 26: the scripts' defaults did not fit)
 timeout 150 python3 benchmarks/bench_envs.py --modes raw --model reference,brax --batch 4096 --steps 100 --reps 2 2>&1 \
   | quiet | tee "$OUT/bench_envs.txt"
 timeout 220 python3 benchmarks/bench_members.py --chunks 2 2>&1 | quiet | tee "$OUT/bench_members.txt"

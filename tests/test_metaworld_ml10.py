@@ -142,13 +142,37 @@ def test_scene_prisms_fill_their_cylinders(xml):
         assert ours.geom_contype[p] == ref.geom_contype[c] and ours.geom_conaffinity[p] == ref.geom_conaffinity[c]
 
 
+def native_contacts(name: str, split: str, index: int, stream: str, rng: np.random.Generator,
+                    noise: float = 0.0, steps: int = 500) -> set:
+    """The body pairs (`scene.body_pair`) in contact at any step of one native episode of class `name` on its
+    `index`-th task, under `stream`: "scripted" (the class's scripted policy), "noisy" (the same plus Gaussian
+    noise of s.d. `noise`) or "random" (uniform actions); actions clipped to [-1, 1]."""
+    from hyperjax_envs.metaworld import scene
+
+    env, obs, _ = native_env(name, split, index)
+    policy = scripted_policy(name)
+    m, d = env.model, env.data
+    pairs = set()
+    for _ in range(steps):
+        if stream == "random":
+            a = rng.uniform(-1, 1, 4)
+        else:
+            seen = np.array(obs)
+            seen[-3:] = env._target_pos
+            a = policy.get_action(seen)
+            if stream == "noisy":
+                a = a + rng.normal(0.0, noise, 4)
+        obs, *_ = env.step(np.clip(a, -1, 1))
+        pairs |= {scene.body_pair(m, m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]) for c in d.contact[: d.ncon]}
+    return pairs
+
+
 def _body_pairs(m) -> set:
-    """The sorted (body, body) name pairs among MJX's candidate geom pairs of `m` (its collision driver's list)."""
+    """The body pairs (`scene.body_pair`) among MJX's candidate geom pairs of `m` (its collision driver's list)."""
     from hyperjax_envs.metaworld import scene
     from mujoco.mjx._src import collision_driver
 
-    return {tuple(sorted((scene.body_label(m, m.geom_bodyid[g1]), scene.body_label(m, m.geom_bodyid[g2]))))
-            for g1, g2, _ in collision_driver.geom_pairs(m)}
+    return {scene.body_pair(m, m.geom_bodyid[g1], m.geom_bodyid[g2]) for g1, g2, _ in collision_driver.geom_pairs(m)}
 
 
 @pytest.mark.parametrize("name,split", [c for c in IMPLEMENTED if c[0] != "pick-place-v3"])
@@ -165,17 +189,8 @@ def test_mjx_scene_collides_what_touches_natively(name, split):
     touching = set(contacts.TOUCHING[name])
     assert pruned == {p for p in full if p in touching or scene._finger_reachable(*p)}
     assert len(pruned) < len(full)
-    hand = {"right_hand"}  # its mesh collides in neither MJX scene (`scene.mjx_scene`'s hand_mesh_collision)
     rng = np.random.default_rng(1)
     for stream in ("scripted", "random"):
-        env, obs, _ = native_env(name, split, 40)
-        policy = scripted_policy(name)
-        m, d = env.model, env.data
-        for _ in range(500):
-            seen = np.array(obs)
-            seen[-3:] = env._target_pos
-            a = policy.get_action(seen) if stream == "scripted" else rng.uniform(-1, 1, 4)
-            obs, *_ = env.step(np.clip(a, -1, 1))
-            for c in d.contact[: d.ncon]:
-                pair = tuple(sorted(scene.body_label(m, m.geom_bodyid[g]) for g in (c.geom1, c.geom2)))
-                assert pair in pruned or set(pair) & hand, (stream, pair)
+        missed = {p for p in native_contacts(name, split, 40, stream, rng) - pruned
+                  if "right_hand" not in p}  # the hand mesh collides in neither MJX scene (`hand_mesh_collision`)
+        assert not missed, (stream, missed)

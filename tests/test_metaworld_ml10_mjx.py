@@ -20,16 +20,11 @@ OBS_TOLERANCE = {"hand": (slice(0, 3), 2e-3), "gripper": (slice(3, 4), 3e-2), "o
 TASKS = (0, 17)
 STEPS = 60
 THRESHOLD_STEPS = 2  # steps per episode whose reward may differ by a threshold crossed a step apart
-# Known deviations, measured (session 25): door-open's scripted replay drifts once the fingers slide along the
-# handle bar (`door_link_prism1`, from step ~18: hand 0.0007 -> 0.011 by step 36, then the door opens at another
-# time). Native MuJoCo on the same edited model tracks native Meta-World (hand within 0.001 to step 37), so it is
-# MJX's contacts: its box-mesh `convex_convex` emits 4 contacts per finger box and bar, some exact duplicates,
-# where native emits 2; 200 solver iterations change nothing.
-# drawer-close (session 26): after native's reset the left claw and pad already touch the drawer within their
-# 0.001 contact margin (5 contacts at distances 6e-5 to 2.2e-4, -2.35 N on the drawer's slide), so native's drawer
-# creeps closed from the first step (y 0.5797 -> 0.5760 over 15 steps); the MJX scenes zero the finger margins
-# (MJX has no margin for mesh pairs) and the drawer stays at 0.58; native MuJoCo on our scene from native's state
-# holds it still too, with or without the contact census's exclusions.
+# Classes whose replay deviates for a measured cause (BENCHMARKS.md, ML10's replays): door-open's once the
+# fingers slide along the handle bar, where MJX's box-mesh `convex_convex` emits 4 contacts per pair, some exact
+# duplicates, and native MuJoCo on the same edited scene emits 2 and tracks native Meta-World; drawer-close's from
+# the first step, where native's fingers already push the drawer within their contact margin and the MJX scenes
+# have that margin at 0 (MJX has none for mesh pairs).
 DEVIATES = {"door-open-v3": "MJX's box-mesh contacts on the handle bar (4 per pair, duplicates) vs native's 2",
             "drawer-close-v3": "finger margins are 0 in MJX; native's fingers push the drawer within theirs"}
 REPLAYED = [pytest.param(n, s, marks=pytest.mark.xfail(strict=True, reason=DEVIATES[n])) if n in DEVIATES else (n, s)

@@ -7,8 +7,7 @@ any change of a value breaks it. A change that is meant to change the numbers (a
 with `python tests/test_pinned_numbers.py --write` and says why in its commit message.
 
 Pins are exact only for the library versions and the CPU they were written with: XLA's CPU code generation
-changes between releases and follows the host's instruction set (the same commit gives other digests on an AMD
-EPYC with AVX2 than on the Intel Xeon the first pins came from). `pins.json` holds one set of pins per
+changes between releases and follows the host's instruction set. `pins.json` holds one set of pins per
 (jax/jaxlib versions, CPU); an entry's `cpu` lists what it was written on (`machine()`: the vendor and the
 vector-ISA flags), and it applies where every field it lists matches. Without an entry for this machine the test
 is skipped, saying so; `--write` adds this machine's entry (or replaces it) and keeps the others. Write pins for a

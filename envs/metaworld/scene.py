@@ -107,6 +107,11 @@ def body_label(m: mujoco.MjModel, body: int) -> str:
     return m.body(body).name or f"body{body}"
 
 
+def body_pair(m: mujoco.MjModel, b1: int, b2: int) -> tuple[str, str]:
+    """Two bodies as the sorted pair of their `body_label`s, the form of `contacts.TOUCHING`."""
+    return tuple(sorted((body_label(m, b1), body_label(m, b2))))
+
+
 def _finger_reachable(b1: str, b2: str) -> bool:
     """One finger body and something other than the floor (`world`), the retaining walls or another finger."""
     return (b1 in FINGER_BODIES) != (b2 in FINGER_BODIES) and not {b1, b2} & {"world", "RetainingWall"}
@@ -139,10 +144,10 @@ def mjx_scene(name: str, hand_mesh_collision: bool = False, iterations: int = 50
             spec.bodies[b].name = body_label(compiled, b)  # an exclude names its bodies
         for i, b1 in enumerate(colliding):
             for b2 in colliding[i + 1:]:
-                pair = tuple(sorted((body_label(compiled, b1), body_label(compiled, b2))))
+                pair = body_pair(compiled, b1, b2)
                 if pair not in keep and not _finger_reachable(*pair):
                     ex = spec.add_exclude()
-                    ex.bodyname1, ex.bodyname2 = spec.bodies[b1].name, spec.bodies[b2].name
+                    ex.bodyname1, ex.bodyname2 = pair
     m = _fix_welds(spec.compile())
     if not hand_mesh_collision:
         _hand_mesh_off(m)
