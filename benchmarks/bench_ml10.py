@@ -5,6 +5,7 @@ native Meta-World per class (one core).
     python benchmarks/bench_ml10.py --envs 64 --steps 10 --classes reach-v3 door-open-v3
     python benchmarks/bench_ml10.py --native                # native Meta-World, every class, one core
     python benchmarks/bench_ml10.py --all-pairs --no-mixture   # MJX colliding every candidate pair (no census)
+    python benchmarks/bench_ml10.py --no-mixture --solver 10 10   # the solver's caps (Meta-World's: 50 / 50)
 
 MJX: `envs` environments of one class on its task variations (the mixture: ML10's train split, `envs` trials
 divided among the ten classes as the trainer divides them), `steps` env steps (5 physics steps each) of uniform
@@ -35,14 +36,15 @@ def timed(run, state, key):
     return compile_s, time.perf_counter() - t
 
 
-def bench_class(name: str, split: str, n_envs: int, steps: int) -> tuple[float, float]:
+def bench_class(name: str, split: str, n_envs: int, steps: int, solver: tuple[int, int]) -> tuple[float, float]:
     import jax
     import jax.numpy as jnp
     from hyperjax_envs.metaworld import tasks
     from hyperjax_envs.metaworld.families import FAMILIES
     from hyperjax_envs.metaworld.sawyer import Sawyer
 
-    env = Sawyer(FAMILIES[name], tuple(map(tuple, tasks.ml10_rand_vecs(0, split)[name].tolist())))
+    env = Sawyer(FAMILIES[name], tuple(map(tuple, tasks.ml10_rand_vecs(0, split)[name].tolist())),
+                 iterations=solver[0], ls_iterations=solver[1])
     task = jax.vmap(env.task)(jnp.arange(n_envs) % tasks.N_TASKS)
     state, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), n_envs), task)
 
@@ -112,6 +114,9 @@ def main(argv=None) -> int:
     p.add_argument("--native-steps", type=int, default=2000)
     p.add_argument("--all-pairs", action="store_true",
                    help="MJX: collide every candidate body pair (no contact census, `contacts.TOUCHING`)")
+    p.add_argument("--solver", nargs=2, type=int, default=(50, 50), metavar=("ITERATIONS", "LS_ITERATIONS"),
+                   help="MJX: the Newton solver's iteration and line-search caps of the per-class runs (the mixture "
+                        "keeps the registered 50 / 50)")
     args = p.parse_args(argv)
     split_of = dict(every)
     unknown = [c for c in args.classes if c not in split_of]
@@ -132,11 +137,12 @@ def main(argv=None) -> int:
     from hyperjax_envs.metaworld.families import FAMILIES
 
     pairs = "every candidate pair" if args.all_pairs else "the census's pairs"
-    print(f"device: {jax.devices()[0].device_kind}, {args.envs} envs, {args.steps} steps per call, {pairs}")
+    print(f"device: {jax.devices()[0].device_kind}, {args.envs} envs, {args.steps} steps per call, {pairs}, "
+          f"solver caps {args.solver[0]} / {args.solver[1]}")
     print("| class | geom pairs | compile s | MJX env-steps/s |\n|---|---:|---:|---:|")
     for name in args.classes:
         n_pairs = len(list(collision_driver.geom_pairs(FAMILIES[name].model(False, 50, 50))))
-        compile_s, sps = bench_class(name, split_of[name], args.envs, args.steps)
+        compile_s, sps = bench_class(name, split_of[name], args.envs, args.steps, tuple(args.solver))
         print(f"| {name} | {n_pairs} | {compile_s:.0f} | {sps:,.0f} |", flush=True)
     if not args.no_mixture:
         compile_s, sps = bench_mixture(args.envs, args.steps)

@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
-# One GPU call (carry [".whl"], with Meta-World's scene assets in .whl/mwslim/): ML10's MJX stepping at 1024 envs,
-# with the contact census's exclusions and without them (every candidate pair), on the cheapest class (reach), a
-# fixture (door-open) and the one with the most pairs (window-open); then every class and the mixture, as time
-# allows. Output in $OUT/bench_ml10_*.txt.
+# One GPU call (carry [".whl"], with Meta-World's scene assets in .whl/mwslim/): ML10's MJX stepping at 1024 envs on
+# reach-v3, with the contact census's exclusions, without them (every candidate pair), and with the solver capped at
+# 10 / 10 (Meta-World's 50 / 50 otherwise); then two fixtures with the census (door-open, and window-open, the class
+# with the most pairs). 10 env steps per timed call: a class's first call (compile + one call) takes about 100 s.
+# Output in $OUT/bench_ml10_*.txt.
 set -u
 source benchmarks/device_setup.sh > "$OUT/setup.log" 2>&1 || { cat "$OUT/setup.log"; exit 1; }
 quiet() { grep -v "warp"; }
-three="reach-v3 door-open-v3 window-open-v3"
-timeout 200 python3 benchmarks/bench_ml10.py --envs 1024 --no-mixture --classes $three 2>&1 | quiet \
-  | tee "$OUT/bench_ml10_census.txt"
-timeout 150 python3 benchmarks/bench_ml10.py --envs 1024 --no-mixture --all-pairs --classes reach-v3 door-open-v3 2>&1 \
-  | quiet | tee "$OUT/bench_ml10_all_pairs.txt"
-timeout 200 python3 benchmarks/bench_ml10.py --envs 1024 2>&1 | quiet | tee "$OUT/bench_ml10_every_class.txt"
+bench() {  # seconds, output name, bench_ml10.py arguments...
+  local limit=$1 name=$2; shift 2
+  timeout "$limit" python3 benchmarks/bench_ml10.py --envs 1024 --steps 10 --no-mixture "$@" 2>&1 | quiet \
+    | tee "$OUT/bench_ml10_$name.txt"
+}
+bench 140 census --classes reach-v3
+bench 140 all_pairs --all-pairs --classes reach-v3
+bench 120 solver10 --solver 10 10 --classes reach-v3
+bench 150 fixtures --classes door-open-v3 window-open-v3

@@ -23,10 +23,10 @@ THRESHOLD_STEPS = 2  # steps per episode whose reward may differ by a threshold 
 # Classes whose replay deviates for a measured cause (BENCHMARKS.md, ML10's replays): door-open's once the
 # fingers slide along the handle bar, where MJX's box-mesh `convex_convex` emits 4 contacts per pair, some exact
 # duplicates, and native MuJoCo on the same edited scene emits 2 and tracks native Meta-World; drawer-close's from
-# the first step, where native's fingers already push the drawer within their contact margin and the MJX scenes
-# have that margin at 0 (MJX has none for mesh pairs).
+# the first step, where native's fingers already push the drawer within their 0.001 contact margin; MJX's drawer
+# stays put with the margins at 0 (the scenes' setting: MJX has none for mesh pairs) and with them restored.
 DEVIATES = {"door-open-v3": "MJX's box-mesh contacts on the handle bar (4 per pair, duplicates) vs native's 2",
-            "drawer-close-v3": "finger margins are 0 in MJX; native's fingers push the drawer within theirs"}
+            "drawer-close-v3": "native's fingers push the drawer within their contact margin after reset; MJX's do not"}
 REPLAYED = [pytest.param(n, s, marks=pytest.mark.xfail(strict=True, reason=DEVIATES[n])) if n in DEVIATES else (n, s)
             for n, s in IMPLEMENTED]
 
