@@ -71,3 +71,28 @@ def test_a_mixture_trains_through_the_trainer():
     assert np.all(np.isfinite(np.asarray(metrics["policy_loss"]))) and np.asarray(metrics["evals"]).sum() > 0
     evaluation = trainer.evaluate(state)
     assert evaluation["return"].shape == (4,)
+
+
+def test_a_trial_of_one_class_plays_from_the_mixture():
+    """`hyperjax render` on a mixture run: `--task` picks the class, whose trial is its block of a batch of one
+    trial per class, played as the trainer plays it; a class past the last gets one clear error."""
+    from types import SimpleNamespace
+
+    from hyperjax.config import Config
+    from hyperjax.playback import PlaybackError, play_trial
+    from hyperjax.train import make_train
+
+    cfg = Config(env="test_mixture:TwoGrids", encoder="rl2", gru_size=16, num_envs=6, num_minibatches=2,
+                 num_steps=30, frames=1800)
+    trainer = make_train(cfg)
+    state = trainer.init(jax.random.key(0))
+    run = SimpleNamespace(trainer=trainer, member=lambda i: state, config=cfg)
+    states, length, trial_return = play_trial(run, task=1, greedy=False, seed=3)
+    assert length == 2 * 15
+    k_reset, k_play = jax.random.split(jax.random.PRNGKey(3))
+    _, ts, acted_in = trainer.play(state, trainer.reset_envs(k_reset, 2), k_play, length, False)
+    np.testing.assert_allclose(trial_return, np.asarray(ts.reward[:, 1]).sum(), rtol=1e-6)
+    np.testing.assert_array_equal(states.env_state.pos, np.asarray(acted_in[1].env_state.pos[:, 0]))
+    assert not np.array_equal(states.env_state.pos, np.asarray(acted_in[0].env_state.pos[:, 0]))
+    with pytest.raises(PlaybackError, match="this mixture has 2 task classes"):
+        play_trial(run, task=2)

@@ -79,11 +79,22 @@ qpos[:, 3:] = np.linspace(-0.5, 0.5, T)[:, None]  # and the legs swing
 free = render.render_mujoco(m, qpos, width=96, height=64)
 track = render.render_mujoco(m, qpos, width=96, height=64, camera="track")
 big = render.render_mujoco(m, qpos[:1], width=offwidth + 2, height=48)
+body_pos0 = m.body_pos.copy()
+moved = np.tile(m.body_pos, (T, 1, 1))
+moved[:, 1, 2] += np.linspace(0, 0.6, T)        # the same pose, the torso's body raised frame by frame
+lifted = render.render_mujoco(m, np.tile(m.qpos0, (T, 1)), body_pos=moved, width=96, height=64, track_body=0)
+try:
+    render.render_mujoco(m, qpos, body_pos=moved[:, :2], width=8, height=8)
+    bad_body_pos = ""
+except render.RenderError as e:
+    bad_body_pos = str(e)
 print(json.dumps({"gl": os.environ.get("MUJOCO_GL"), "shape": free.shape, "dtype": str(free.dtype),
                   "track_shape": track.shape, "big_shape": big.shape,
                   "offwidth_kept": m.vis.global_.offwidth == offwidth,
                   "differ": [bool((f[i] != f[i + 1]).any()) for f in (free, track) for i in range(T - 1)],
-                  "std": float(free.std()), "same_as_track": bool((free == track).all())}))
+                  "std": float(free.std()), "same_as_track": bool((free == track).all()),
+                  "lifted_differ": [bool((lifted[i] != lifted[i + 1]).any()) for i in range(T - 1)],
+                  "body_pos_kept": bool((m.body_pos == body_pos0).all()), "bad_body_pos": bad_body_pos}))
 """
 
 
@@ -96,3 +107,5 @@ def test_mujoco_frames_render_offscreen_and_change_over_time():
     assert out["shape"] == [4, 64, 96, 3] and out["dtype"] == "uint8" and out["track_shape"] == [4, 64, 96, 3]
     assert out["big_shape"][1:] == [48, out["big_shape"][2], 3] and out["offwidth_kept"]
     assert all(out["differ"]) and out["std"] > 5 and not out["same_as_track"]
+    # moved bodies (Meta-World places its objects so) show in the frames; the model itself is left as it was
+    assert all(out["lifted_differ"]) and out["body_pos_kept"] and "body_pos must have shape" in out["bad_body_pos"]

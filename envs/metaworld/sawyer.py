@@ -225,6 +225,11 @@ class Sawyer:
     def compiled(self) -> Compiled:
         return compiled(self.family, self.hand_mesh_collision, self.iterations, self.ls_iterations)
 
+    @property
+    def dt(self) -> float:
+        """Seconds per env step (Meta-World's `frame_skip` physics steps)."""
+        return float(self.compiled.mj.opt.timestep) * scene.FRAME_SKIP
+
     def task(self, index) -> SawyerTask:
         return SawyerTask(jnp.asarray(index, jnp.int32), jnp.asarray(self.vectors, jnp.float32)[index])
 

@@ -120,7 +120,8 @@ def build_parser() -> argparse.ArgumentParser:
     ren = sub.add_parser("render", help="a video of one trial of a trained (or the initial) policy")
     ren.add_argument("run", type=Path)
     ren.add_argument("--out", type=Path, default=None, help="video file (default RUN/trial.mp4, Grid-World .gif)")
-    ren.add_argument("--task", type=int, default=0, help="index into the run's task set (analysis.task_set)")
+    ren.add_argument("--task", type=int, default=0,
+                     help="index into the run's task set (analysis.task_set); ML10: the task class")
     ren.add_argument("--member", type=int, default=0)
     ren.add_argument("--sample", action="store_true", help="sampled actions instead of the policy's mode")
     ren.add_argument("--initial", action="store_true", help="the freshly initialised policy of the run's config")

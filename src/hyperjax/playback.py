@@ -79,29 +79,38 @@ def eval_table(result: dict) -> str:
 def play_trial(run, member: int = 0, task: int = 0, greedy: bool = True, seed: int = 0, initial: bool = False):
     """One trial of task number `task` of `analysis.task_set(run)` by member `member` (`initial`: by the
     freshly initialised policy of its config) -> (the TrialState acted in at each step, leaves (T, ...),
-    the trial's length, its return)."""
+    the trial's length, its return). For a mixture of task classes (ML10) `task` numbers the class
+    (`env.class_names`), and the trial draws one of its variations."""
     from hyperjax.analysis import task_set
 
-    tasks = task_set(run)
-    n = int(jax.tree.leaves(tasks)[0].shape[0])
-    if not 0 <= task < n:
-        raise PlaybackError(f"--task {task} out of range: this task set has {n} tasks (0..{n - 1})")
     trainer = run.trainer
+    classes = getattr(trainer.trial.env, "members", None)
+    if classes is not None:  # one trial per class, the class's block of the batch is that one trial
+        n, one, slot = len(classes), None, task
+        what = f"this mixture has {n} task classes"
+    else:
+        tasks = task_set(run)
+        n, slot = int(jax.tree.leaves(tasks)[0].shape[0]), 0
+        one = jax.tree.map(lambda x: x[task:task + 1], tasks)
+        what = f"this task set has {n} tasks"
+    if not 0 <= task < n:
+        raise PlaybackError(f"--task {task} out of range: {what} (0..{n - 1})")
     state = run.member(member)
     if initial:
         state = jax.jit(trainer.init)(jax.random.PRNGKey(seed))
-    one = jax.tree.map(lambda x: x[task:task + 1], tasks)
     k_reset, k_play = jax.random.split(jax.random.PRNGKey(seed))
 
     @jax.jit
     def play(state):
-        env = trainer.reset_envs(k_reset, 1, one)
+        env = trainer.reset_envs(k_reset, 1 if classes is None else n, one)
         return trainer.play(state, env, k_play, trainer.trial.max_trial_length, greedy)
 
     _, ts, acted_in = jax.device_get(play(state))
-    done = np.asarray(ts.done[:, 0])
+    if classes is not None:
+        acted_in = acted_in[task]  # the members' TrialStates, each of one trial
+    done = np.asarray(ts.done[:, slot])
     length = int(np.argmax(done)) + 1 if done.any() else len(done)
-    trial_return = float(np.asarray(ts.reward[:length, 0]).sum())
+    trial_return = float(np.asarray(ts.reward[:length, slot]).sum())
     return jax.tree.map(lambda x: np.asarray(x)[:length, 0], acted_in), length, trial_return
 
 
@@ -112,8 +121,15 @@ def render_run(run, out: Path, member: int = 0, task: int = 0, greedy: bool = Tr
 
     states, length, trial_return = play_trial(run, member, task, greedy, seed, initial)
     env = run.trainer.trial.env
+    if hasattr(env, "members"):  # a mixture: the trial ran on class `task`
+        env = env.members[task]
     out = Path(out)
-    if hasattr(states.env_state, "qpos"):  # an MJX task
+    if hasattr(states.env_state, "body_pos"):  # a Meta-World Sawyer: objects placed by moving bodies
+        frames = render.render_mujoco(env.compiled.mj, states.env_state.qpos, body_pos=states.env_state.body_pos,
+                                      width=width, height=height, camera="corner")
+        frames = np.ascontiguousarray(frames[:, ::-1, ::-1])  # the scenes' "corner" camera is rolled by 180 degrees
+        fps = 1.0 / env.dt
+    elif hasattr(states.env_state, "qpos"):  # an MJX locomotion task
         frames = render.render_mujoco(env.compiled.mj, states.env_state.qpos, width=width, height=height)
         fps = 1.0 / env.dt
     elif hasattr(states.env_state, "pos"):  # Grid-World

@@ -68,22 +68,29 @@ def _tracking_camera(mj_model, data, body: int):
     return cam
 
 
-def render_mujoco(mj_model, qpos, *, width: int = 480, height: int = 360, camera: int | str | None = None,
-                  track_body: int = 1) -> np.ndarray:
+def render_mujoco(mj_model, qpos, *, body_pos=None, width: int = 480, height: int = 360,
+                  camera: int | str | None = None, track_body: int = 1) -> np.ndarray:
     """Frames `(T, height, width, 3) uint8` of the poses `qpos (T, nq)` of a native `mujoco.MjModel`.
 
-    `camera`: a camera of the model (name or id), or None for a free camera tracking body `track_body`
-    (default 1, the first body after the world: the torso of the gym/brax locomotion models) from the side.
-    Only positions are set (velocities zero): the frames show poses, which is all a picture needs. The model
-    is not modified: a larger image than its offscreen buffer is rendered from a copy."""
+    `body_pos (T, nbody, 3)`: the model's body positions per frame, for tasks that place their objects by moving
+    bodies (Meta-World's); None keeps the model's. `camera`: a camera of the model (name or id), or None for a
+    free camera tracking body `track_body` (default 1, the first body after the world: the torso of the gym/brax
+    locomotion models) from the side. Only positions are set (velocities zero): the frames show poses, which is
+    all a picture needs. The model is not modified: a larger image than its offscreen buffer, or moved bodies,
+    are rendered from a copy."""
     import mujoco
 
     qpos = np.asarray(qpos, dtype=np.float64)
     if qpos.ndim != 2 or qpos.shape[1] != mj_model.nq:
         raise RenderError(f"qpos must have shape (T, nq={mj_model.nq}), got {qpos.shape}")
+    if body_pos is not None:
+        body_pos = np.asarray(body_pos, dtype=np.float64)
+        if body_pos.shape != (len(qpos), mj_model.nbody, 3):
+            raise RenderError(f"body_pos must have shape (T={len(qpos)}, nbody={mj_model.nbody}, 3), "
+                              f"got {body_pos.shape}")
     if width < 1 or height < 1:
         raise RenderError(f"width and height must be positive, got {width}x{height}")
-    if width > mj_model.vis.global_.offwidth or height > mj_model.vis.global_.offheight:
+    if body_pos is not None or width > mj_model.vis.global_.offwidth or height > mj_model.vis.global_.offheight:
         import copy
 
         mj_model = copy.deepcopy(mj_model)
@@ -94,15 +101,20 @@ def render_mujoco(mj_model, qpos, *, width: int = 480, height: int = 360, camera
     if camera is None and not 0 <= track_body < mj_model.nbody:
         raise RenderError(f"track_body {track_body} is not a body of the model (it has {mj_model.nbody})")
     data = mujoco.MjData(mj_model)
-    data.qpos[:] = qpos[0]
-    mujoco.mj_forward(mj_model, data)
+
+    def pose(t):
+        if body_pos is not None:
+            mj_model.body_pos[:] = body_pos[t]
+        data.qpos[:] = qpos[t]
+        mujoco.mj_forward(mj_model, data)
+
+    pose(0)
     cam = _tracking_camera(mj_model, data, track_body) if camera is None else camera
     frames = np.empty((len(qpos), height, width, 3), np.uint8)
     renderer = _renderer(mj_model, width, height)
     try:
-        for t, q in enumerate(qpos):
-            data.qpos[:] = q
-            mujoco.mj_forward(mj_model, data)
+        for t in range(len(qpos)):
+            pose(t)
             renderer.update_scene(data, camera=cam)
             frames[t] = renderer.render()
     finally:
