@@ -135,7 +135,9 @@ def test_mjx_steps_match_native_under_scripted_and_random_actions(mjx_env):
     policy's actions on train task 0 (a grasp, lift and place that succeeds at step ~52) and uniform
     random actions on train task 2, replayed open loop through MJX. Per step: observation parts within
     `OBS_TOLERANCE` (this and the previous frame), reward within 2% of the episode's largest |reward|,
-    success identical."""
+    success identical but where native's puck lies within the puck's tolerance of the success distance (0.07
+    from the goal), which a trajectory inside the tolerances may cross a step apart (task 0: 0.07014 at step 51),
+    and each episode's outcome identical."""
     import jax
     import jax.numpy as jnp
 
@@ -144,16 +146,17 @@ def test_mjx_steps_match_native_under_scripted_and_random_actions(mjx_env):
     goals = native.task_rand_vecs(mw_tasks)[:, 3:]
     rng = np.random.default_rng(0)
     cases = [(0, "scripted"), (2, "random")]
-    actions, n_obs, n_rew, n_succ = [], [], [], []
+    actions, n_obs, n_rew, n_succ, n_dist = [], [], [], [], []
     for i, kind in cases:
         env.set_task(mw_tasks[i])
         obs, _ = env.reset()
-        acts, os_, rs, ss = [], [], [], []
+        acts, os_, rs, ss, ds = [], [], [], [], []
         for _ in range(steps):
             a = scripted_action(obs, goals[i]) if kind == "scripted" else rng.uniform(-1, 1, 4)
             obs, r, _, _, info = env.step(a)
             acts.append(a), os_.append(obs), rs.append(r), ss.append(info["success"] > 0)
-        actions.append(acts), n_obs.append(os_), n_rew.append(rs), n_succ.append(ss)
+            ds.append(np.linalg.norm(obs[4:7] - goals[i]))
+        actions.append(acts), n_obs.append(os_), n_rew.append(rs), n_succ.append(ss), n_dist.append(ds)
     actions = jnp.asarray(np.array(actions, np.float32)).swapaxes(0, 1)  # (T, B, 4)
     idx = jnp.array([c[0] for c in cases])
 
@@ -177,8 +180,11 @@ def test_mjx_steps_match_native_under_scripted_and_random_actions(mjx_env):
     np.testing.assert_array_equal(obs[..., 11:18], 0)
     for c in range(len(cases)):
         np.testing.assert_allclose(rew[c], n_rew[c], atol=0.02 * np.abs(n_rew[c]).max(), err_msg=cases[c][1])
-    np.testing.assert_array_equal(succ, np.array(n_succ))
-    assert np.array(n_succ)[0].any()  # the scripted case reached success inside the compared steps
+    n_succ = np.array(n_succ)
+    near = np.abs(np.array(n_dist) - 0.07) < np.sqrt(3) * OBS_TOLERANCE["puck"][1]
+    np.testing.assert_array_equal(np.where(near, False, succ), np.where(near, False, n_succ))
+    np.testing.assert_array_equal(succ.any(axis=1), n_succ.any(axis=1))
+    assert n_succ[0].any()  # the scripted case reached success inside the compared steps
 
 
 @needs_metaworld
