@@ -17,8 +17,6 @@ from hyperjax.checkpoint import Checkpointer
 from hyperjax.networks.base import base_apply
 from hyperjax.runner import run
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
 NOTEBOOK = Path(__file__).resolve().parent.parent / "notebooks" / "analysis.ipynb"
 # grid_bias (VariBAD + hypernetwork, Bias-HyperInit), shrunk to train in seconds: 3 chunks of one update
 TINY = experiments.get("grid_bias").replace(frames=3 * 8 * 60, num_envs=8, num_steps=60, updates_per_chunk=1,
@@ -27,7 +25,7 @@ TINY = experiments.get("grid_bias").replace(frames=3 * 8 * 60, num_envs=8, num_s
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory, fast_compile):
+def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("analysis") / "grid_bias"
     run("grid_bias", TINY, 1, out, progress=False)
     return out
@@ -233,7 +231,6 @@ def test_notebook_executes_end_to_end_on_a_tiny_run(tiny_run, monkeypatch):
 
     monkeypatch.setenv("HYPERJAX_RUN", str(tiny_run))
     monkeypatch.setenv("JAX_PLATFORMS", "cpu")
-    monkeypatch.setenv("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")  # compile-bound on 2 cores, as fast_compile
     monkeypatch.setenv("MPLBACKEND", "Agg")
     nb = nbformat.read(NOTEBOOK, as_version=4)
     NotebookClient(nb, timeout=600, kernel_name="python3",

@@ -40,9 +40,8 @@ def _text(out, member):
 
 
 def test_two_calls_interrupt_resume_finish_and_collect(tmp_path, monkeypatch, capsys):
-    # one compilation serves all three CLI runs (same program), and without XLA's optimisations it is quicker
+    # one compilation serves all three CLI runs (same program)
     monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "jaxcache"))
-    monkeypatch.setenv("JAX_DISABLE_MOST_OPTIMIZATIONS", "1")
     monkeypatch.setenv("JAX_PLATFORMS", "cpu")
     results = tmp_path / "results"
     plan = tmp_path / "grid_pair.json"

@@ -24,7 +24,6 @@ RUN = ["grid_rl2", "--quiet", "--seeds", "2", "--set", "num_envs=8", "num_steps=
 def _env(devices: int = 1) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", distributed.CHILD_ENV)}
     env["JAX_PLATFORMS"] = "cpu"
-    env["JAX_DISABLE_MOST_OPTIMIZATIONS"] = "true"  # these runs are compile-bound on a small CPU
     if devices > 1:
         env["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={devices}"
     return env

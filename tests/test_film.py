@@ -18,9 +18,6 @@ B = 9
 HEAD_GAIN = 0.01  # categorical actor
 
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
-
 def key(i):
     return jax.random.key(i, impl="rbg")  # compiles faster on CPU than threefry
 

@@ -5,7 +5,6 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from hyperjax.config import SCHEMES, Config, PolicyConfig
 from hyperjax.initialisers.base import as_template, kaiming
@@ -26,9 +25,6 @@ WIDTHS = (24, 20, 12)
 DZ = 10
 B = 7
 NAIVE = naive(kaiming(1.0))
-
-
-pytestmark = pytest.mark.usefixtures("fast_compile")
 
 
 def random_theta(seed, out_dim, hidden):

@@ -46,9 +46,6 @@ CASES = {"normc f, 3 layers": (SMALL, NORMC_F), "orthogonal f, 4 odd layers": (O
 # so one compile per test instead of one per eager op, and without XLA's optimisation passes.
 
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
-
 def kernel_norms(k):
     return jnp.linalg.norm(k, axis=0)  # one norm per output unit (column)
 

@@ -13,6 +13,9 @@ CFG = Config(env="grid_world", encoder="varibad", architecture="hypernetwork", i
              gru_size=16, latent_dim=3, num_envs=8, num_steps=30, num_minibatches=2, frames=8 * 30 * 3,
              updates_per_chunk=3, vae_buffer_trials=16, vae_batch_trials=4, lr=1e-3)
 SCHEMES = ("kaiming", "bias")
+# a member against its run alone after a chunk of updates, at float32 tolerances: XLA's optimised programs (the
+# unoptimised ones round differently enough to drift past them)
+pytestmark = pytest.mark.usefixtures("optimised_compile")
 
 
 def test_a_member_of_a_multi_scheme_program_is_its_scheme_and_seed_alone():

@@ -40,8 +40,6 @@ from hyperjax_envs import make
 from hyperjax_envs.mujoco import MjxState, base
 from scipy import stats
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
 OWN = importlib.resources.files("hyperjax_envs.mujoco") / "assets"
 XML = {
     "cheetah_dir": "half_cheetah.xml",

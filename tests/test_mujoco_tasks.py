@@ -25,8 +25,6 @@ from hyperjax_envs.mujoco import AntDirTask, CheetahDirTask, HumanoidDirTask, Wa
 from hyperjax_envs.mujoco.base import quiet_mujoco_compiler
 from test_mujoco_physics import batched
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
 OWN = importlib.resources.files("hyperjax_envs.mujoco") / "assets"
 BRAX_ASSETS = importlib.resources.files("brax") / "envs" / "assets"
 XML = {  # (reference, brax)

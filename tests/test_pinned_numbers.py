@@ -32,6 +32,7 @@ from hyperjax.config import apply_overrides
 from hyperjax.train import make_train
 
 PINS = Path(__file__).with_name("pins.json")
+pytestmark = pytest.mark.usefixtures("optimised_compile")  # the pins are of XLA's optimised programs
 CASES = {
     "grid_bias": ("grid_bias", ["frames=2880", "num_envs=16", "num_steps=60", "updates_per_chunk=3",
                                 "vae_buffer_trials=16", "vae_batch_trials=4"]),

@@ -69,7 +69,7 @@ def test_point_goal_rewards_are_minus_the_distance(examples_on_path):
     assert trial.obs_dim == 3  # the done flag of N = 2 episodes per trial
 
 
-def test_point_goal_trains_through_make_train(examples_on_path, fast_compile):
+def test_point_goal_trains_through_make_train(examples_on_path):
     from hyperjax.config import Config
     from hyperjax.train import make_train
 

@@ -26,8 +26,6 @@ from hyperjax.config import Config, ConfigError, apply_overrides
 from hyperjax.runner import RunError, RunInterrupted, TrainingFailed, run
 from hyperjax.train import Trainer
 
-pytestmark = pytest.mark.usefixtures("fast_compile")
-
 TINY = Config(env="grid_world", frames=6 * 8 * 60, num_envs=8, num_steps=60, gru_size=8, base_size="XS",
               num_minibatches=2, updates_per_chunk=1, checkpoint_every=1, checkpoint_min_seconds=0,
               description="tiny")
@@ -135,7 +133,7 @@ def test_a_second_run_refuses_while_the_first_trains_and_sigterm_checkpoints(tmp
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "hyperjax.cli", "run", "grid_rl2", "--out", str(out), "--frames", "1e9",
            *CLI_TINY, "checkpoint_every=1000", "checkpoint_min_seconds=3600"]
-    env = dict(os.environ, JAX_PLATFORMS="cpu", JAX_DISABLE_MOST_OPTIMIZATIONS="1")  # as fast_compile
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
     first = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, env=env)
     try:
         wait_for_rows(out, 2, first)
