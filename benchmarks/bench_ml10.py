@@ -36,7 +36,8 @@ def timed(run, state, key):
     return compile_s, time.perf_counter() - t
 
 
-def bench_class(name: str, split: str, n_envs: int, steps: int, solver: tuple[int, int]) -> tuple[float, float]:
+def bench_class(name: str, split: str, n_envs: int, steps: int, solver: tuple[int, int],
+                hand_mesh: bool = False) -> tuple[float, float]:
     import jax
     import jax.numpy as jnp
     from hyperjax_envs.metaworld import tasks
@@ -44,7 +45,7 @@ def bench_class(name: str, split: str, n_envs: int, steps: int, solver: tuple[in
     from hyperjax_envs.metaworld.sawyer import Sawyer
 
     env = Sawyer(FAMILIES[name], tuple(map(tuple, tasks.ml10_rand_vecs(0, split)[name].tolist())),
-                 iterations=solver[0], ls_iterations=solver[1])
+                 hand_mesh_collision=hand_mesh, iterations=solver[0], ls_iterations=solver[1])
     task = jax.vmap(env.task)(jnp.arange(n_envs) % tasks.N_TASKS)
     state, _ = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), n_envs), task)
 
@@ -117,7 +118,13 @@ def main(argv=None) -> int:
     p.add_argument("--solver", nargs=2, type=int, default=(50, 50), metavar=("ITERATIONS", "LS_ITERATIONS"),
                    help="MJX: the Newton solver's iteration and line-search caps of the per-class runs (the mixture "
                         "keeps the registered 50 / 50)")
+    p.add_argument("--hand-mesh", action="store_true",
+                   help="MJX: the per-class runs collide the hand mesh where the census saw it touch "
+                        "(`hand_mesh_collision`; not with --all-pairs, which has no census)")
     args = p.parse_args(argv)
+    if args.hand_mesh and args.all_pairs:
+        print("--hand-mesh needs the census; drop --all-pairs", file=sys.stderr)
+        return 2
     split_of = dict(every)
     unknown = [c for c in args.classes if c not in split_of]
     if unknown:
@@ -137,12 +144,13 @@ def main(argv=None) -> int:
     from hyperjax_envs.metaworld.families import FAMILIES
 
     pairs = "every candidate pair" if args.all_pairs else "the census's pairs"
+    pairs += ", the hand mesh" if args.hand_mesh else ""
     print(f"device: {jax.devices()[0].device_kind}, {args.envs} envs, {args.steps} steps per call, {pairs}, "
           f"solver caps {args.solver[0]} / {args.solver[1]}")
     print("| class | geom pairs | compile s | MJX env-steps/s |\n|---|---:|---:|---:|")
     for name in args.classes:
-        n_pairs = len(list(collision_driver.geom_pairs(FAMILIES[name].model(False, 50, 50))))
-        compile_s, sps = bench_class(name, split_of[name], args.envs, args.steps, tuple(args.solver))
+        n_pairs = len(list(collision_driver.geom_pairs(FAMILIES[name].model(args.hand_mesh, 50, 50))))
+        compile_s, sps = bench_class(name, split_of[name], args.envs, args.steps, tuple(args.solver), args.hand_mesh)
         print(f"| {name} | {n_pairs} | {compile_s:.0f} | {sps:,.0f} |", flush=True)
     if not args.no_mixture:
         compile_s, sps = bench_mixture(args.envs, args.steps)

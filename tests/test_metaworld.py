@@ -35,6 +35,34 @@ def test_task_variations_follow_metaworlds_rule():
     assert not np.any(np.all(tasks.ml1_rand_vecs(0, "train")[:, None] == tasks.ml1_rand_vecs(0, "test")[None], -1))
 
 
+def test_an_inflated_box_contacts_where_a_margin_would():
+    """`scene.inflate_box(m, g, margin)` stands in for a contact margin MJX cannot use: a box resting 0.4 mm above
+    a floor box collides as the same box with a 1 mm margin does (MuJoCo's `pos = dist - margin`), and its
+    mass stays."""
+    import mujoco
+    from hyperjax_envs.metaworld import scene
+
+    xml = """<mujoco><worldbody><geom name="floor" type="box" size="1 1 0.1" pos="0 0 -0.1"/>
+             <body pos="0 0 0.0204"><freejoint/><geom name="finger" type="box" size="0.02 0.02 0.02" {}/></body>
+             </worldbody></mujoco>"""
+
+    def contacts(m):
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        return sorted(float(c.dist - c.includemargin) for c in d.contact[: d.ncon])
+
+    with_margin = mujoco.MjModel.from_xml_string(xml.format('margin="0.001"'))
+    inflated = mujoco.MjModel.from_xml_string(xml.format(""))
+    assert contacts(inflated) == []  # 0.4 mm apart: no contact without a margin
+    mass = inflated.body_mass.copy()
+    scene.inflate_box(inflated, inflated.geom("finger").id, 0.001)
+    a, b = contacts(with_margin), contacts(inflated)
+    assert len(a) == len(b) == 4
+    np.testing.assert_allclose(b, a, atol=1e-9)
+    np.testing.assert_allclose(a, -0.0006, atol=1e-9)
+    np.testing.assert_array_equal(inflated.body_mass, mass)
+
+
 @needs_metaworld
 @pytest.mark.parametrize("seed", [0, 11])
 def test_task_variations_equal_metaworld_ml1(seed):

@@ -192,5 +192,7 @@ def test_mjx_scene_collides_what_touches_natively(name, split):
     rng = np.random.default_rng(1)
     for stream in ("scripted", "random"):
         missed = {p for p in native_contacts(name, split, 40, stream, rng) - pruned
-                  if "right_hand" not in p}  # the hand mesh collides in neither MJX scene (`hand_mesh_collision`)
+                  if scene.HAND_BODY not in p}  # the hand mesh collides only with `hand_mesh_collision`
         assert not missed, (stream, missed)
+    with_hand = _body_pairs(family.model(True, 50, 50))
+    assert with_hand == pruned | {p for p in touching if scene.HAND_BODY in p}  # its census pairs, where it touched

@@ -20,18 +20,21 @@ OBS_TOLERANCE = {"hand": (slice(0, 3), 2e-3), "gripper": (slice(3, 4), 3e-2), "o
 TASKS = (0, 17)
 STEPS = 60
 THRESHOLD_STEPS = 2  # steps per episode whose reward may differ by a threshold crossed a step apart
-# Classes whose replay deviates, and what was measured (BENCHMARKS.md, ML10's replays): door-open's once the
-# fingers slide along the handle bar, where MJX's box-mesh `convex_convex` emits 4 contacts per pair, some exact
-# duplicates, and native MuJoCo on the same edited scene emits 2 and tracks native Meta-World; drawer-close's from
-# the first step, where native's fingers already push the drawer within their 0.001 contact margin; MJX's drawer
-# stays put with the margins at 0 (the scenes' setting: MJX has none for mesh pairs) and with them restored;
-# sweep's scripted replay stays within the observation tolerances, but its reward leaves the 2% band at 3
-# consecutive steps where THRESHOLD_STEPS allows 2 (cause not isolated: the caging term's 0.005 margin makes the
-# reward steep in the pads' positions).
+# Classes whose replay deviates, and what was measured (BENCHMARKS.md, ML10's replays; `benchmarks/replay_scene.py`
+# steps the same actions through native MuJoCo on variants of the MJX scene). Door-open's once the fingers slide
+# along the handle bar, where MJX's box-mesh `convex_convex` emits 4 contacts per pair, some exact duplicates, and
+# native MuJoCo on the same scene emits 2 and tracks native Meta-World to step 39. The others are the finger
+# boxes' 0.001 contact margin, which native MuJoCo on our scene needs to track native there and MJX's box and
+# convex collisions cannot use (no contact for separated geoms): drawer-close (native's fingers push the drawer
+# within their margin after reset; MJX's drawer stays put), shelf-place, sweep-into, and sweep (observations within
+# tolerance, its reward off at 3 consecutive steps where THRESHOLD_STEPS allows 2); and the hand: door-close and
+# lever-pull push with the hand, which collides only with `hand_mesh_collision` (then, on its 128-vertex hull, their
+# hands leave the tolerance at steps 45 and 47 by 0.0066 and 0.0037 at worst). Finger boxes grown by the margin
+# (`scene.inflate_box`) pass sweep's MJX replay but turn shelf-place's into a gripper failure, so the scenes keep
+# the margins at 0.
 DEVIATES = {"door-open-v3": "MJX's box-mesh contacts on the handle bar (4 per pair, duplicates) vs native's 2",
             "drawer-close-v3": "native's fingers push the drawer within their contact margin after reset; MJX's do not",
             "sweep-v3": "scripted: reward off at steps 42-44 (1.59-1.62 vs 2.70-2.76), observations within tolerance",
-            # session 27, the scripted case at first contact; cause not measured (census exclusions or MJX contacts)
             "door-close-v3": "scripted: hand z off from step 40 (0.2262 vs 0.2284), 0.061 at worst",
             "shelf-place-v3": "scripted: block x off from step 52 (-0.0420 vs -0.0387)",
             "sweep-into-v3": "scripted: hand x off from step 45 (-0.0068 vs -0.0035), 0.010 at worst",

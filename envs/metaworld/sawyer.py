@@ -124,11 +124,19 @@ class Family:
     hand_high: ClassVar[tuple] = (0.5, 1.0, 0.5)
     reset_kinematics: ClassVar[bool] = True  # native reset's last act is a kinematics pass (`set_state`)
 
+    @property
+    def hand_contacts(self) -> bool:
+        """Whether the hand (`right_hand`, its mesh) touched anything in the class's native census."""
+        return any(scene.HAND_BODY in pair for pair in contacts.TOUCHING.get(self.name, ()))
+
     def model(self, hand_mesh_collision: bool, iterations: int, ls_iterations: int) -> mujoco.MjModel:
         """The class's MJX-collidable scene (default `scene.mjx_scene`'s, colliding only the body pairs that
-        touched in native Meta-World, `contacts.TOUCHING`); read-only."""
-        return scene.mjx_scene(self.scene, hand_mesh_collision=hand_mesh_collision, iterations=iterations,
-                               ls_iterations=ls_iterations, touching=contacts.TOUCHING.get(self.name))
+        touched in native Meta-World, `contacts.TOUCHING`); with `hand_mesh_collision` the hand mesh collides too
+        where it touched there (`hand_contacts`), on a hull capped at `scene.HAND_HULL_VERTICES` (off by default:
+        its GPU cost is not measured; BENCHMARKS.md, ML10's replays). Read-only."""
+        return scene.mjx_scene(self.scene, hand_mesh_collision=hand_mesh_collision and self.hand_contacts,
+                               iterations=iterations, ls_iterations=ls_iterations,
+                               touching=contacts.TOUCHING.get(self.name), hand_hull_vertices=scene.HAND_HULL_VERTICES)
 
     def draw(self, rng: np.random.RandomState) -> np.ndarray:
         """One `reset_model`'s draws of the task vector from `rng` (Meta-World's global NumPy generator);

@@ -22,7 +22,9 @@ no function for a geom pair of the scene (checked by `mjx.put_model`):
 class's census of body pairs seen in contact in native Meta-World (`contacts.TOUCHING`, written by
 `benchmarks/contact_census.py`), excludes every other body pair: MJX has no broad phase and runs every candidate
 pair's narrow phase at every step. A deviation where a policy makes a contact the census never saw (a finger
-against a retaining wall, say): native Meta-World would collide it, MJX lets it pass.
+against a retaining wall, say): native Meta-World would collide it, MJX lets it pass. With `hand_mesh_collision`,
+ML10's classes collide the hand mesh where the census saw the hand touch (`sawyer.Family.hand_contacts`; door-close's
+and lever-pull's scripted episodes push with it), on a hull of `HAND_HULL_VERTICES` vertices.
 
 Solver options are Meta-World's (Newton, 50 iterations, 50 line-search iterations, elliptic cones,
 timestep 0.0025) unless `iterations` / `ls_iterations` say otherwise.
@@ -41,6 +43,11 @@ SCENE = "sawyer_xyz/sawyer_pick_place_v3.xml"
 _WELD_DATA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
 FINGER_BOXES = ("rightclaw_it", "rightpad_geom", "leftclaw_it", "leftpad_geom")
 FINGER_BODIES = ("rightclaw", "rightpad", "leftclaw", "leftpad")
+HAND_BODY, HAND_MESH = "right_hand", "eGripperBase"  # the hand and its colliding mesh
+# The hand's convex hull for ML10's scenes (MuJoCo's `maxhullvert`): on its full 883-vertex hull MJX's collisions
+# miss contacts that native MuJoCo makes (MJX decimates the hull's coplanar faces of more than 20 vertices); on a
+# 128-vertex hull MJX's contacts match native MuJoCo's on the same hull (BENCHMARKS.md, ML10's replays).
+HAND_HULL_VERTICES = 128
 HAND_INIT_POS = np.array([0.0, 0.6, 0.2])
 MOCAP_QUAT = np.array([1.0, 0.0, 1.0, 0.0])  # what Meta-World writes; MuJoCo normalises it
 FRAME_SKIP = 5
@@ -95,8 +102,18 @@ def _prism(spec: mujoco.MjSpec, compiled: mujoco.MjModel, cylinder, geom_id: int
     return prism
 
 
+def inflate_box(m: mujoco.MjModel, geom: int, by: float) -> None:
+    """Grow a compiled box geom by `by` on every side, in place: its size, bounding sphere and box. A face contact
+    of the grown box starts where a contact margin of `by` starts one on the box (MJX's box and convex collisions
+    emit no contact for separated geoms, so a margin does nothing there). Mass and inertia stay the compiled ones."""
+    assert m.geom_type[geom] == mujoco.mjtGeom.mjGEOM_BOX, m.geom(geom).name
+    m.geom_size[geom] += by
+    m.geom_aabb[geom, 3:] += by
+    m.geom_rbound[geom] = np.linalg.norm(m.geom_size[geom])
+
+
 def _hand_mesh_off(m: mujoco.MjModel) -> None:
-    hand = m.body("right_hand").id
+    hand = m.body(HAND_BODY).id
     for g in range(m.ngeom):
         if m.geom_bodyid[g] == hand and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
             m.geom_contype[g] = m.geom_conaffinity[g] = 0
@@ -119,16 +136,18 @@ def _finger_reachable(b1: str, b2: str) -> bool:
 
 @functools.cache
 def mjx_scene(name: str, hand_mesh_collision: bool = False, iterations: int = 50, ls_iterations: int = 50,
-              cylinder_sides: int = 16, touching: tuple | None = None) -> mujoco.MjModel:
+              cylinder_sides: int = 16, touching: tuple | None = None, hand_hull_vertices: int = -1) -> mujoco.MjModel:
     """Any Sawyer scene made MJX-collidable by the same three edits as pick-place's (module docstring): every
     colliding cylinder collides as an inscribed `cylinder_sides`-gon prism (named `<geom or body>_prism<i>`),
     the finger boxes' contact margins are 0 (MJX has no margin for mesh pairs), and the hand mesh collides
     only if `hand_mesh_collision`. With `touching` (sorted pairs of `body_label`s, e.g. a class's entry of
     `contacts.TOUCHING`), every other pair of bodies with colliding geoms is excluded, but a finger body keeps
     its pairs with everything except the floor, the retaining walls and the other fingers (what a policy can
-    reach; ML1's `mjx_model` excludes the same); without `touching`, no pair is excluded.
+    reach; ML1's `mjx_model` excludes the same); without `touching`, no pair is excluded. `hand_hull_vertices`
+    caps the vertices of the hand mesh's convex hull (MuJoCo's `maxhullvert`; -1: none, the scene's 883).
     Cached: treat the result as read-only."""
     spec = mujoco.MjSpec.from_file(scene_path(f"sawyer_xyz/{name}"))
+    spec.mesh(HAND_MESH).maxhullvert = hand_hull_vertices
     compiled = spec.compile()
     cylinders = [(g, g.id) for g in spec.geoms
                  if g.type == mujoco.mjtGeom.mjGEOM_CYLINDER and (g.contype or g.conaffinity)]
