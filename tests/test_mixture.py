@@ -96,3 +96,38 @@ def test_a_trial_of_one_class_plays_from_the_mixture():
     assert not np.array_equal(states.env_state.pos, np.asarray(acted_in[0].env_state.pos[:, 0]))
     with pytest.raises(PlaybackError, match="this mixture has 2 task classes"):
         play_trial(run, task=2)
+    from hyperjax.analysis import AnalysisError, task_set
+
+    with pytest.raises(AnalysisError, match="mixture of task classes"):
+        task_set(run)
+
+
+def test_evaluating_a_mixture_run_gives_each_class_its_block():
+    """`hyperjax eval` on a mixture run: each member's figures per class (by `MixtureTrial.blocks`) besides the
+    total, in eval.json and the printed table; fewer tasks than classes is one clear error."""
+    from types import SimpleNamespace
+
+    from hyperjax.config import Config
+    from hyperjax.playback import PlaybackError, eval_table, evaluate_run
+    from hyperjax.train import make_train
+
+    cfg = Config(env="test_mixture:TwoGrids", encoder="rl2", gru_size=16, num_envs=6, num_minibatches=2,
+                 num_steps=30, frames=1800)
+    trainer = make_train(cfg)
+    state = jax.tree.map(lambda x: x[None], trainer.init(jax.random.key(0)))  # one member
+    run = SimpleNamespace(trainer=trainer, state=state, config=cfg, members=SimpleNamespace(size=1, inits=None),
+                          labels=["seed_0"], path="run", experiment="test", step=0)
+    result = evaluate_run(run, tasks=7, greedy=False, seed=1)
+    member = result["members"]["seed_0"]
+    assert list(member["classes"]) == ["class0", "class1"]
+    first, second = member["classes"]["class0"]["returns"], member["classes"]["class1"]["returns"]
+    assert (len(first), len(second)) == (4, 3) and first + second == member["returns"]
+    # a trial's 30 steps pay the step penalty p off the goal and the class's goal reward g on it: the return is
+    # 30 p + k (g - p) for k steps on the goal, an integer k for its own class's g
+    p = GridWorld().step_penalty
+    for returns, g in ((first, 1.0), (second, 5.0)):
+        k = (np.asarray(returns) - 30 * p) / (g - p)
+        np.testing.assert_allclose(k, np.round(k), atol=1e-4)
+    assert "  class1: " in eval_table(result)
+    with pytest.raises(PlaybackError, match="cannot hold the 2 task classes"):
+        evaluate_run(run, tasks=1)

@@ -110,9 +110,15 @@ def learning_curve(path) -> tuple[np.ndarray, np.ndarray, list[str]]:
 
 def task_set(run: Run, n: int = 8, key: jax.Array | None = None):
     """Tasks worth comparing, batched (leaves (B, ...)): every Grid-World goal; both directions of
-    Cheetah-Dir and Ant-Dir (its two angles); else `n` tasks drawn from the task distribution."""
+    Cheetah-Dir and Ant-Dir (its two angles); else `n` tasks drawn from the task distribution. A mixture of task
+    classes (ML10) draws its own tasks per class and has none to give (AnalysisError)."""
+    from hyperjax_envs import MixtureTrial
+
     env = run.trainer.trial.env
     name = run.config.env
+    if isinstance(run.trainer.trial, MixtureTrial):
+        raise AnalysisError(f"{name} is a mixture of task classes, which draws its tasks itself: analyse one class's "
+                            "trial with hyperjax.playback.play_trial (task = the class's index)")
     if name == "grid_world":
         from hyperjax_envs.grid_world import GridTask, goal_cells
 

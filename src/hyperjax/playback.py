@@ -27,7 +27,10 @@ def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0, test:
     """Every member of `run` on the same `tasks` fresh tasks (one whole trial each, drawn from `seed`) of the
     run's evaluation split (`test`: the task's held-out split): per member the mean and s.e. over tasks of
     the trial return (and the fraction of episodes solved, for tasks with a success criterion), and the mean
-    and s.e. over members."""
+    and s.e. over members. On a mixture of task classes (ML10) the tasks are divided among the classes in
+    `MixtureTrial.blocks` and each member's figures are given per class too (`classes`, by `env.class_names`)."""
+    from hyperjax_envs import MixtureTrial
+
     from hyperjax.config import ConfigError
     from hyperjax.train import make_train
 
@@ -39,17 +42,33 @@ def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0, test:
             trainer = make_train(run.config.replace(eval_split="test"), run.members.inits)
         except ConfigError as e:
             raise PlaybackError(f"--test: {e}") from None
+    trial = trainer.eval_trial or trainer.trial
+    blocks = None
+    if isinstance(trial, MixtureTrial):
+        try:
+            blocks = np.cumsum([0, *trial.blocks(tasks)])
+        except ValueError as e:
+            raise PlaybackError(f"--tasks {tasks}: {e}") from None
+        names = getattr(trial.env, "class_names", None) or [f"class{k}" for k in range(len(blocks) - 1)]
     keys = jnp.stack([jax.random.PRNGKey(seed)] * run.members.size)
     evaluate = jax.jit(jax.vmap(partial(trainer.evaluate, tasks=tasks, greedy=greedy)))
     result = jax.device_get(evaluate(run.state, keys))  # (members, tasks) each
-    with_success = (trainer.eval_trial or trainer.trial).has_success
+    with_success = trial.has_success
+
+    def figures(i, rows=slice(None)):
+        r = np.asarray(result["return"][i])[rows]
+        m, se = mean_se(r)
+        out = {"return_mean": m, "return_se": se, "returns": [float(x) for x in r]}
+        if with_success:
+            out["success"] = float(np.mean(np.asarray(result["success"][i])[rows]))
+        return out
+
     members = {}
     for i, label in enumerate(run.labels):
-        r = np.asarray(result["return"][i])
-        m, se = mean_se(r)
-        members[label] = {"return_mean": m, "return_se": se, "returns": [float(x) for x in r]}
-        if with_success:
-            members[label]["success"] = float(np.mean(result["success"][i]))
+        members[label] = figures(i)
+        if blocks is not None:
+            members[label]["classes"] = {name: figures(i, slice(blocks[k], blocks[k + 1]))
+                                         for k, name in enumerate(names)}
     mean, se = mean_se([m["return_mean"] for m in members.values()])
     split = "test" if test else run.config.eval_split
     return {"run": str(run.path), "experiment": run.experiment, "checkpoint": run.step, "tasks": tasks,
@@ -71,6 +90,9 @@ def eval_table(result: dict) -> str:
     for label, m in result["members"].items():
         success = f"   success {100 * m['success']:.1f}%" if "success" in m else ""
         lines.append(f"{label:{width}s}  {m['return_mean']:.2f} ± {m['return_se']:.2f}{success}")
+        for name, c in m.get("classes", {}).items():
+            success = f"   success {100 * c['success']:.1f}%" if "success" in c else ""
+            lines.append(f"  {name}: {c['return_mean']:.2f} ± {c['return_se']:.2f} over {len(c['returns'])}{success}")
     if len(result["members"]) > 1 and math.isfinite(result["return_mean"]):
         lines.append(f"{'all':{width}s}  {result['return_mean']:.2f} ± {result['return_se']:.2f} (over members)")
     return "\n".join(lines)
