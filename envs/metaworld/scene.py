@@ -16,7 +16,8 @@ no function for a geom pair of the scene (checked by `mjx.put_model`):
 * MJX implements no contact margin for mesh pairs; the four finger boxes (claws and pads) carry
   `margin=0.001`, so with the puck now a mesh their margin is set to 0;
 * the Sawyer's `right_hand` mesh (6,693 vertices; the only other colliding mesh besides the inert
-  `right_l6`, whose contype/conaffinity match nothing) collides only if `hand_mesh_collision`.
+  `right_l6`, whose contype/conaffinity match nothing) collides only if `hand_mesh_collision`, on a hull of
+  `HAND_HULL_VERTICES` vertices.
 
 `mjx_scene(name, ...)` makes any other Sawyer scene (ML10's classes) collidable by the same edits and, given a
 class's census of body pairs seen in contact in native Meta-World (`contacts.TOUCHING`, written by
@@ -44,9 +45,10 @@ _WELD_DATA = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 5.0])
 FINGER_BOXES = ("rightclaw_it", "rightpad_geom", "leftclaw_it", "leftpad_geom")
 FINGER_BODIES = ("rightclaw", "rightpad", "leftclaw", "leftpad")
 HAND_BODY, HAND_MESH = "right_hand", "eGripperBase"  # the hand and its colliding mesh
-# The hand's convex hull for ML10's scenes (MuJoCo's `maxhullvert`): on its full 883-vertex hull MJX's collisions
-# miss contacts that native MuJoCo makes (MJX decimates the hull's coplanar faces of more than 20 vertices); on a
-# 128-vertex hull MJX's contacts match native MuJoCo's on the same hull (BENCHMARKS.md, ML10's replays).
+# The hand's convex hull in the MJX scenes (MuJoCo's `maxhullvert`; it changes no mass or inertia, the hand's inertial
+# being explicit): on its full 883-vertex hull MJX's collisions miss contacts that native MuJoCo makes (MJX decimates
+# the hull's coplanar faces of more than 20 vertices); on a 128-vertex hull MJX's contacts match native MuJoCo's on
+# the same hull (BENCHMARKS.md, ML10's replays).
 HAND_HULL_VERTICES = 128
 HAND_INIT_POS = np.array([0.0, 0.6, 0.2])
 MOCAP_QUAT = np.array([1.0, 0.0, 1.0, 0.0])  # what Meta-World writes; MuJoCo normalises it
@@ -186,6 +188,7 @@ def mjx_model(
 ) -> mujoco.MjModel:
     """The scene with MJX-collidable geoms (module docstring). Cached: treat the result as read-only."""
     spec = mujoco.MjSpec.from_file(scene_path())
+    spec.mesh(HAND_MESH).maxhullvert = HAND_HULL_VERTICES
     compiled = spec.compile()
     _prism(spec, compiled, spec.geom("objGeom"), compiled.geom("objGeom").id, puck_sides, "objGeom_prism")
     for name in FINGER_BOXES:
