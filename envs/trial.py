@@ -131,6 +131,16 @@ class MixtureTrial(Trial):
                              f"use at least {k} envs (and evaluation tasks)")
         return [n // k + (i < n % k) for i in range(k)]
 
+    @property
+    def class_names(self) -> tuple[str, ...]:
+        """The classes' names, in `env.members`' order: the env's `class_names`, else `class0`, `class1`, ..."""
+        return tuple(getattr(self.env, "class_names", None) or (f"class{k}" for k in range(len(self.env.members))))
+
+    def class_means(self, x: jax.Array) -> jax.Array:
+        """`x (n,)`, one value per trial of a batch of `n`, -> `(classes,)` the mean over each class's block."""
+        edges = np.cumsum([0, *self.blocks(len(x))])
+        return jnp.stack([x[a:b].mean() for a, b in zip(edges[:-1], edges[1:], strict=True)])
+
     def _members(self):
         return [Trial(m, self.n_episodes) for m in self.env.members]
 

@@ -27,6 +27,27 @@ class TwoGrids:
         return (GridWorld(episodes_per_trial=2), GridWorld(episodes_per_trial=2, goal_reward=5.0))
 
 
+@dataclass(frozen=True)
+class GoalGrid(GridWorld):
+    """Grid-World with a success criterion: standing on the goal."""
+
+    def success(self, state):
+        return jnp.all(state.pos == state.task.goal)
+
+
+@dataclass(frozen=True)
+class TwoGoalGrids(TwoGrids):
+    """TwoGrids with success and named classes."""
+
+    @property
+    def class_names(self):
+        return ("pays1", "pays5")
+
+    @property
+    def members(self):
+        return (GoalGrid(episodes_per_trial=2), GoalGrid(episodes_per_trial=2, goal_reward=5.0))
+
+
 def test_blocks_divide_the_batch_and_refuse_too_few_slots():
     trial = trial_of(TwoGrids())
     assert isinstance(trial, MixtureTrial) and not isinstance(trial_of(GridWorld()), MixtureTrial)
@@ -60,17 +81,32 @@ def test_each_block_steps_as_its_own_class():
     assert not np.any(np.isclose(rewards[:, 4:], 1.0)) and not np.any(np.isclose(rewards[:, :4], 5.0))
 
 
-def test_a_mixture_trains_through_the_trainer():
-    from hyperjax.config import Config
-    from hyperjax.train import make_train
+def test_a_mixture_trains_and_logs_its_success_per_class(tmp_path):
+    """A run on a mixture: every evaluation's success per class in metrics.csv, per member, on the held-out and
+    the training classes; with equal blocks (4 evaluation tasks, 2 classes) a member's success is the mean of
+    its classes'."""
+    import csv
 
-    cfg = Config(env="test_mixture:TwoGrids", encoder="rl2", gru_size=16, num_envs=6, num_minibatches=2,
-                 num_steps=30, frames=1800, eval_every=5, eval_tasks=4, eval_split="test")
-    trainer = make_train(cfg)
-    state, metrics = jax.jit(trainer.train)(jax.random.key(0))
-    assert np.all(np.isfinite(np.asarray(metrics["policy_loss"]))) and np.asarray(metrics["evals"]).sum() > 0
-    evaluation = trainer.evaluate(state)
-    assert evaluation["return"].shape == (4,)
+    from hyperjax.config import Config
+    from hyperjax.runner import run
+
+    cfg = Config(env="test_mixture:TwoGoalGrids", encoder="rl2", gru_size=16, num_envs=6, num_minibatches=2,
+                 num_steps=30, frames=3600, updates_per_chunk=5, eval_every=5, eval_tasks=4, eval_split="test")
+    summary = run("mixture", cfg, 2, tmp_path / "run", progress=False)
+    assert np.isfinite(summary["success_mean"])
+    with open(tmp_path / "run" / "metrics.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4
+    solved = 0.0
+    for row in rows:
+        for series in ("eval_success", "eval_train_success"):
+            for label in ("seed_0", "seed_1"):
+                classes = [float(row[f"{series}_{c}_{label}"]) for c in ("pays1", "pays5")]
+                np.testing.assert_allclose(np.mean(classes), float(row[f"{series}_{label}"]), atol=1e-6)
+                solved += sum(classes)
+    assert solved > 0  # the check above is not one of zeros only
+    for key in ("success_per_class", "train_tasks_success_per_class"):
+        assert list(summary[key]) == ["pays1", "pays5"] and np.all(np.isfinite(list(summary[key].values())))
 
 
 def test_a_trial_of_one_class_plays_from_the_mixture():

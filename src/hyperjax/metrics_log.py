@@ -64,16 +64,17 @@ class MetricsLog:
     as columns `<metric>_<name>`. With `evaluation`, the evaluation return per member and its mean and s.e.
     (`eval_return_*`) follow the training return's columns, and with `success` too the fraction of evaluation
     episodes solved (`eval_success_*`); with `train_evaluation` (held-out evaluation tasks) the same evaluation
-    on training tasks (`eval_train_return_*`, `eval_train_success_*`). `frames (C,)` and `series[name]
-    (C, members)` for each of `returns`, `eval_returns`, `eval_success`, ... hold every logged row, kept and
-    new. TensorBoard events of chunks >=
-    `keep_chunks` are purged (tensorboard's purge_step). With `writes=False` (the processes other than 0 of a run
-    over several processes) the rows are kept in memory only."""
+    on training tasks (`eval_train_return_*`, `eval_train_success_*`). `classes` ({"eval_success" or
+    "eval_train_success": class names}, for a mixture of task classes) adds that series per class, as
+    `eval_success_<class>_*` (series `eval_success:<class>`). `frames (C,)` and `series[name] (C, members)` for
+    each of `returns`, `eval_returns`, `eval_success`, ... hold every logged row, kept and new. TensorBoard events
+    of chunks >= `keep_chunks` are purged (tensorboard's purge_step). With `writes=False` (the processes other
+    than 0 of a run over several processes) the rows are kept in memory only."""
 
     def __init__(self, out: Path, labels: list[str], keep_chunks: int = 0,
                  groups: dict[str, slice | list[int]] | None = None, frames_per_chunk: int = 1,
-                 evaluation: bool = False, success: bool = False, train_evaluation: bool = False, wandb=None,
-                 writes: bool = True):
+                 evaluation: bool = False, success: bool = False, train_evaluation: bool = False,
+                 classes: dict[str, tuple[str, ...]] | None = None, wandb=None, writes: bool = True):
         self.groups = groups or {}
         self.labels = labels
         self.evaluation = evaluation
@@ -82,6 +83,9 @@ class MetricsLog:
                          **({"eval_success": "eval_success"} if evaluation and success else {}),
                          **({"eval_train_returns": "eval_train_return"} if train_evaluation else {}),
                          **({"eval_train_success": "eval_train_success"} if train_evaluation and success else {})}
+        self.classes = {name: tuple(names) for name, names in (classes or {}).items() if name in self.prefixes}
+        self.prefixes |= {f"{name}:{c}": f"{self.prefixes[name]}_{c}" for name, names in self.classes.items()
+                          for c in names}
         self.metric_columns = list(AGGREGATES) + [f"{k}_{g}" for g in self.groups for k in AGGREGATES]
         per_member = [f"{p}_{x}" for p in self.prefixes.values() for x in ("mean", "se", *labels)]
         self.columns = ["chunk", "frames", *per_member, *self.metric_columns, "env_steps_per_second", "train_seconds"]

@@ -28,7 +28,8 @@ def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0, test:
     run's evaluation split (`test`: the task's held-out split): per member the mean and s.e. over tasks of
     the trial return (and the fraction of episodes solved, for tasks with a success criterion), and the mean
     and s.e. over members. On a mixture of task classes (ML10) the tasks are divided among the classes in
-    `MixtureTrial.blocks` and each member's figures are given per class too (`classes`, by `env.class_names`)."""
+    `MixtureTrial.blocks` and each member's figures are given per class too (`classes`, by
+    `MixtureTrial.class_names`)."""
     from hyperjax_envs import MixtureTrial
 
     from hyperjax.config import ConfigError
@@ -49,7 +50,7 @@ def evaluate_run(run, tasks: int = 16, greedy: bool = True, seed: int = 0, test:
             blocks = np.cumsum([0, *trial.blocks(tasks)])
         except ValueError as e:
             raise PlaybackError(f"--tasks {tasks}: {e}") from None
-        names = getattr(trial.env, "class_names", None) or [f"class{k}" for k in range(len(blocks) - 1)]
+        names = trial.class_names
     keys = jnp.stack([jax.random.PRNGKey(seed)] * run.members.size)
     evaluate = jax.jit(jax.vmap(partial(trainer.evaluate, tasks=tasks, greedy=greedy)))
     result = jax.device_get(evaluate(run.state, keys))  # (members, tasks) each
@@ -103,10 +104,12 @@ def play_trial(run, member: int = 0, task: int = 0, greedy: bool = True, seed: i
     freshly initialised policy of its config) -> (the TrialState acted in at each step, leaves (T, ...),
     the trial's length, its return). For a mixture of task classes (ML10) `task` numbers the class
     (`env.class_names`), and the trial draws one of its variations."""
+    from hyperjax_envs import MixtureTrial
+
     from hyperjax.analysis import task_set
 
     trainer = run.trainer
-    classes = getattr(trainer.trial.env, "members", None)
+    classes = trainer.trial.env.members if isinstance(trainer.trial, MixtureTrial) else None
     if classes is not None:  # one trial per class, the class's block of the batch is that one trial
         n, one, slot = len(classes), None, task
         what = f"this mixture has {n} task classes"
@@ -139,11 +142,13 @@ def play_trial(run, member: int = 0, task: int = 0, greedy: bool = True, seed: i
 def render_run(run, out: Path, member: int = 0, task: int = 0, greedy: bool = True, seed: int = 0,
                initial: bool = False, width: int = 480, height: int = 360) -> tuple[Path, int, float]:
     """A video (MuJoCo: .mp4, Grid-World: .gif) of one trial -> (the file, its frames, the trial return)."""
+    from hyperjax_envs import MixtureTrial
+
     from hyperjax import render
 
     states, length, trial_return = play_trial(run, member, task, greedy, seed, initial)
     env = run.trainer.trial.env
-    if hasattr(env, "members"):  # a mixture: the trial ran on class `task`
+    if isinstance(run.trainer.trial, MixtureTrial):  # the trial ran on class `task`
         env = env.members[task]
     out = Path(out)
     if hasattr(states.env_state, "body_pos"):  # a Meta-World Sawyer: objects placed by moving bodies

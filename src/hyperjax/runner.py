@@ -34,10 +34,11 @@ from hyperjax import __version__, distributed, rundir
 from hyperjax.config import Config
 from hyperjax.metrics_log import curve_points, mean_se
 from hyperjax.rundir import Members, RunDirError, read_config, read_metrics  # noqa: F401  (analysis.py imports them from here)
-from hyperjax.train import METRIC_KEYS, make_train
+from hyperjax.train import CLASS_KEYS, METRIC_KEYS, make_train
 
 EVAL_SERIES = {"eval_returns": "eval_return_sum", "eval_success": "eval_success_sum",  # per chunk: sum / evals
                "eval_train_returns": "eval_train_return_sum", "eval_train_success": "eval_train_success_sum"}
+CLASS_SERIES = dict(zip(("eval_success", "eval_train_success"), CLASS_KEYS, strict=True))  # per class of a mixture
 RunError = RunDirError  # a run that cannot start or continue; the message is one line for the user
 
 
@@ -77,6 +78,7 @@ def chunk_returns(metrics, total: str = "trial_return_sum", count: str = "trials
     """Mean trial return per member over the chunk (nan where no trial finished); with
     `total="eval_return_sum", count="evals"` the mean evaluation return (nan where none ran)."""
     s, n = np.asarray(metrics[total]), np.asarray(metrics[count])
+    n = n.reshape(n.shape + (1,) * (s.ndim - n.ndim))  # a sum per class, (members, classes)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(n > 0, s / np.maximum(n, 1), np.nan)
 
@@ -201,13 +203,15 @@ def cell_summaries(members: Members, per_member: np.ndarray, train_per_member: n
 def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverged: dict[str, int],
               train_seconds: float, eval_returns: np.ndarray | None = None,
               eval_success: np.ndarray | None = None, train_tasks_success: np.ndarray | None = None,
-              window: float = 0.01) -> dict:
+              window: float = 0.01, class_success: dict[str, np.ndarray] | None = None) -> dict:
     """The paper's metric per member (NaN: diverged): over the last `window` of training (a fraction of its
     frames), the evaluation return where the run evaluated, else the training return; per scheme and learning
     rate, the best rate, throughput; with
     `eval_success`, the fraction of evaluation episodes solved over the same window (`success_*`, of the rate
     `success_lr`), and with `train_tasks_success` (held-out evaluation) the same evaluation's on training tasks
-    (`train_tasks_success_*`), which then chooses `success_lr` (the paper's choice of rate on ML10)."""
+    (`train_tasks_success_*`), which then chooses `success_lr` (the paper's choice of rate on ML10). On a mixture
+    of task classes, `class_success` ({`eval_success:<class>` or `eval_train_success:<class>`: (C, members)}) gives
+    the same figures per class (`success_per_class`, `train_tasks_success_per_class`: {class: [mean, s.e.]})."""
     mask = DivergenceTracker(members.labels, diverged).mask
     train_per_member = mask(final_metric(frames, returns, window))
     evaluated = eval_returns is not None and eval_returns.size and np.isfinite(eval_returns).any()
@@ -235,6 +239,12 @@ def summarise(frames: np.ndarray, returns: np.ndarray, members: Members, diverge
             success |= {"train_tasks_success_mean": mean, "train_tasks_success_se": se,
                         "train_tasks_success_per_member": dict(zip(labels, (float(x) for x in on_train),
                                                                    strict=True))}
+        for series, key in (("eval_success", "success_per_class"), ("eval_train_success",
+                                                                     "train_tasks_success_per_class")):
+            per_class = {name.split(":", 1)[1]: list(mean_se(mask(final_metric(frames, x, window))[seeds]))
+                         for name, x in (class_success or {}).items() if name.split(":", 1)[0] == series}
+            if per_class:
+                success[key] = per_class
     return {
         **success,
         "frames": int(frames[-1]),
@@ -451,7 +461,7 @@ def _wandb_run(out: Path, experiment: str, config: Config, members: Members, pro
 
 
 def _open(out: Path, experiment: str, config: Config, members: Members, start: _Start, success: bool,
-          wandb: str | None = None, **loop) -> _Loop:
+          classes: dict[str, tuple[str, ...]], wandb: str | None = None, **loop) -> _Loop:
     """The first writes of a run: archive what it replaces, set damaged checkpoints aside, write config.json,
     truncate diverged.json, metrics.csv and TensorBoard to the starting chunk, open the checkpointer."""
     from hyperjax.checkpoint import Checkpointer
@@ -464,7 +474,8 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
     log = MetricsLog(out, members.labels, keep_chunks=start.chunk, groups=members.lr_groups(),
                      frames_per_chunk=config.chunk_updates * config.steps_per_update,
                      evaluation=bool(config.eval_every), success=success,
-                     train_evaluation=bool(config.eval_every) and config.eval_split == "test", writes=writer,
+                     train_evaluation=bool(config.eval_every) and config.eval_split == "test", classes=classes,
+                     writes=writer,
                      wandb=_wandb_run(out, experiment, config, members, wandb) if wandb and writer else None)
     return _Loop(out, experiment, config, members, chunk=start.chunk,
                  ckpt=Checkpointer(out / rundir.CHECKPOINTS, manifest=writer),
@@ -525,6 +536,9 @@ def _run_chunks(lp: _Loop) -> str | None:
         frames, sps = lp.chunk * frames_per_chunk, frames_per_chunk * size / dt
         evaluation = {name: lp.tracker.mask(chunk_returns(metrics, total, "evals"))
                       for name, total in EVAL_SERIES.items() if name in lp.log.prefixes}
+        for name, classes in lp.log.classes.items():
+            per_class = chunk_returns(metrics, CLASS_SERIES[name], "evals")  # (members, classes)
+            evaluation |= {f"{name}:{c}": lp.tracker.mask(x) for c, x in zip(classes, per_class.T, strict=True)}
         mean = lp.log.write(chunk=lp.chunk - 1, frames=frames, returns=lp.tracker.mask(chunk_returns(metrics)),
                             metrics=metrics, sps=sps, train_seconds=lp.train_seconds, **evaluation)
         lp.progress_fn(Progress(lp.chunk, config.num_chunks, frames, config.total_frames, mean, sps, tuple(new)))
@@ -569,7 +583,8 @@ def _finish(lp: _Loop, start: _Start, stopped: str | None, timings: dict, device
     evals = series.get("eval_returns")
     summary = {"experiment": lp.experiment,
                **summarise(frames, returns, lp.members, lp.tracker.diverged, lp.train_seconds, evals,
-                           series.get("eval_success"), series.get("eval_train_success"), lp.config.metric_window),
+                           series.get("eval_success"), series.get("eval_train_success"), lp.config.metric_window,
+                           {name: x for name, x in series.items() if ":" in name}),
                **timings, "host_seconds": lp.host_seconds, "checkpoints_saved": lp.policy.saves,
                "resumed_from_chunk": start.chunk or None, "jax_version": jax.__version__,
                "device": device_name(), "devices": devices, "processes": distributed.process_count(),
@@ -631,7 +646,9 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         bar = ProgressBar(experiment, config.total_frames, start.chunk * config.chunk_updates
                           * config.steps_per_update, enabled=progress and writer) if progress_fn is None else None
         success = (trainer.eval_trial or trainer.trial).has_success
-        lp = _open(out, experiment, config, members, start, success, wandb, state=state, chunk_fn=chunk_fn,
+        per_class = trainer.class_trials()
+        classes = {name: per_class[k].class_names for name, k in CLASS_SERIES.items() if k in per_class}
+        lp = _open(out, experiment, config, members, start, success, classes, wandb, state=state, chunk_fn=chunk_fn,
                    signals=signals, progress_fn=progress_fn or bar, log_fn=log_fn if writer else _silent,
                    finite_fn=jax.jit(lambda s: _all_finite(s.params), out_shardings=parallel.replicated(device_list)))
         try:

@@ -27,7 +27,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 import optax
-from hyperjax_envs import Trial, TrialState, make, trial_of
+from hyperjax_envs import MixtureTrial, Trial, TrialState, make, trial_of
 from jax.flatten_util import ravel_pytree
 
 from hyperjax.agent import Agent, StepInput, init_params
@@ -93,7 +93,9 @@ class Rollout(NamedTuple):
 PPO_METRIC_KEYS = ("policy_loss", "value_loss", "entropy", "approx_kl", "grad_norm")
 METRIC_KEYS = PPO_METRIC_KEYS + varibad.VAE_METRIC_KEYS  # averaged over a chunk's updates
 EVAL_KEYS = ("eval_return_sum", "eval_success_sum", "eval_train_return_sum", "eval_train_success_sum", "evals")
-SUMMED_KEYS = ("trial_return_sum", "trials", *EVAL_KEYS)  # summed over a chunk
+# on a mixture of task classes with a success criterion (ML10): the evaluation's success per class, (classes,)
+CLASS_KEYS = ("eval_class_success_sum", "eval_train_class_success_sum")
+SUMMED_KEYS = ("trial_return_sum", "trials", *EVAL_KEYS, *CLASS_KEYS)  # summed over a chunk
 EVAL_STREAM = 0x5EED  # folded into a member's key for its evaluation rollouts
 
 
@@ -314,7 +316,9 @@ class Trainer:
     # ----------------------------------------------------------------- chunk
     def run_chunk(self, state: TrainState, chunk=0):
         """`chunk_updates` updates of chunk number `chunk`, evaluating after every `eval_every`-th update of
-        the run; metrics summed (returns, trial and evaluation counts) or averaged (losses).
+        the run; metrics summed (returns, trial and evaluation counts) or averaged (losses). On a mixture of
+        task classes with a success criterion the evaluation's success is summed per class too (`CLASS_KEYS`,
+        `(classes,)`; `class_trials`).
 
         `chunk` must not be batched when the chunk is vmapped over members (`in_axes=(0, None)`): the
         evaluation is then a real branch, run only when due."""
@@ -335,15 +339,24 @@ class Trainer:
                     on_train = self.evaluate(s, trial=self.train_eval_trial)
                     out |= {"eval_train_return_sum": on_train["return"].mean(),
                             "eval_train_success_sum": on_train["success"].mean()}
+                for k, trial in class_trials.items():
+                    out[k] = trial.class_means((result if k == CLASS_KEYS[0] else on_train)["success"])
                 return out
 
-            evaluation = jax.lax.cond(due, evaluation_of, lambda s: dict.fromkeys(EVAL_KEYS, jnp.float32(0)), state)
-            return state, metrics | evaluation
+            def no_evaluation(s):
+                return dict.fromkeys(EVAL_KEYS, jnp.float32(0)) | {k: jnp.zeros(len(t.env.members))
+                                                                   for k, t in class_trials.items()}
 
+            return state, metrics | jax.lax.cond(due, evaluation_of, no_evaluation, state)
+
+        class_trials = self.class_trials()
         state, per_update = jax.lax.scan(step, state, jnp.arange(cfg.chunk_updates))
         metrics = {k: per_update[k].mean() for k in METRIC_KEYS}
         for k in SUMMED_KEYS:
-            metrics[k] = per_update[k].sum() if k in per_update else jnp.float32(0)
+            if k in per_update:
+                metrics[k] = per_update[k].sum(axis=0)
+            elif k not in CLASS_KEYS:  # a run without evaluation: zero sums and counts
+                metrics[k] = jnp.float32(0)
         return state, metrics
 
     def train(self, key: jax.Array, lr=None):
@@ -351,6 +364,14 @@ class Trainer:
         return jax.lax.scan(self.run_chunk, self.init(key, lr), jnp.arange(self.config.num_chunks))
 
     # ------------------------------------------------------------ evaluation
+    def class_trials(self) -> dict[str, MixtureTrial]:
+        """The evaluations whose success is also summed per class (mixtures of task classes with a success
+        criterion), by their chunk-metric key of `CLASS_KEYS`."""
+        if not self.config.eval_every:
+            return {}
+        trials = dict(zip(CLASS_KEYS, (self.eval_trial or self.trial, self.train_eval_trial), strict=True))
+        return {k: t for k, t in trials.items() if isinstance(t, MixtureTrial) and t.has_success}
+
     def play(self, state: TrainState, env: EnvCarry, key: jax.Array, steps: int, greedy: bool,
              trial: Trial | None = None):
         """`steps` steps of the trials in `env` (of `trial`, default the training one) with `state`'s policy,
