@@ -81,7 +81,8 @@ def test_split_name():
     assert split_name("other") is None
 
 
-def fake_run(root, experiment, per_seed, config=None, folder=None, frames_done=2000, stopped=None, success=None):
+def fake_run(root, experiment, per_seed, config=None, folder=None, frames_done=2000, stopped=None, success=None,
+             summary=None):
     d = root / (folder or experiment)
     d.mkdir(parents=True)
     frames = [1000, 2000]
@@ -95,7 +96,7 @@ def fake_run(root, experiment, per_seed, config=None, folder=None, frames_done=2
         "experiment": experiment, "frames": frames_done, "lrs": [1e-3], "device": "cpu:cpu",
         "return_per_member": {f"seed_{i}": x for i, x in enumerate(per_seed)},
         **({"success_per_member": {f"seed_{i}": x for i, x in enumerate(success)}} if success else {}),
-        **({"stopped": stopped} if stopped else {})}))
+        **({"stopped": stopped} if stopped else {}), **(summary or {})}))
 
 
 def test_report_writes_table_beside_paper(tmp_path):
@@ -250,10 +251,15 @@ def test_ml10_runs_make_table2s_ml10_column_and_its_claims(tmp_path):
     standard policy's test success under VariBAD, Bias-HyperInit about twice under RL2) judged."""
     for name, success in (("ml10_standard", [0.10, 0.12, 0.08]), ("ml10_hfi", [0.30, 0.26, 0.29]),
                           ("ml10_rl2_standard", [0.07, 0.06, 0.09]), ("ml10_rl2_bias", [0.08, 0.07, 0.06])):
-        fake_run(tmp_path / "runs", name, [1.0, 2.0, 3.0], success=success)
+        per_class = {"success_per_class": {"door-close-v3": [0.5, 0.1], "lever-pull-v3": [0.0, 0.0]}} \
+            if name == "ml10_hfi" else {}
+        fake_run(tmp_path / "runs", name, [1.0, 2.0, 3.0], success=success, summary=per_class)
     report(tmp_path / "runs", tmp_path / "out")
     table = (tmp_path / "out" / "table2.md").read_text()
     assert "| method | ML10 (ours) | ML10 (paper) |" in table
+    # the per-class table has the rows whose summaries have classes
+    assert "## ML10 success % per class: held-out test classes" in table and "training classes" not in table
+    assert "| method | door-close-v3 | lever-pull-v3 |\n|---|---|---|\n| HN HFI | 50.0 ± 10.0 | 0.0 ± 0.0 |\n" in table
     assert "| HN HFI | **28.3 ± 1.2** | 28.4 ± 6.0 |" in table
     assert "| RL2 HN Bias-HyperInit | 7.0 ± 0.6 | 14.2 ± 7.2 |" in table
     claims = (tmp_path / "out" / "claims.md").read_text()

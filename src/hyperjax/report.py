@@ -14,7 +14,8 @@ reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics
 * `scaling.png`: return vs base size and vs total parameters, where runs of several base sizes
   exist;
 * `table2.md`: Meta-World's meta-test success beside the paper's, where such runs exist (of a method's
-  learning rates, the best on the training tasks, as the paper chose on ML10);
+  learning rates, the best on the training tasks, as the paper chose on ML10), and ML10's success per
+  test and training class;
 * `claims.md`: the paper's claims held or not on these runs, with p-values (claims.py).
 """
 
@@ -410,6 +411,29 @@ def table2(cells: dict[tuple[str, str], Run]) -> str | None:
                                "training tasks, as the paper chose.\n")
 
 
+def class_tables(cells: dict[tuple[str, str], Run]) -> str:
+    """Markdown of ML10's success % per task class, one table for the held-out test classes and one for the
+    training classes, of the runs in Table 2's ML10 column whose summaries have them (`success_per_class`,
+    `train_tasks_success_per_class`: each run's rate of its Table 2 cell); "" if none has."""
+    parts = []
+    for key, what in (("success_per_class", "held-out test classes"),
+                      ("train_tasks_success_per_class", "training classes")):
+        rows = {m: cells[(m, "ml10")].summary.get(key) for m in METHOD_NAMES if (m, "ml10") in cells}
+        rows = {m: per_class for m, per_class in rows.items() if per_class}
+        if not rows:
+            continue
+        classes = list(dict.fromkeys(c for per_class in rows.values() for c in per_class))
+        lines = [f"\n## ML10 success % per class: {what}\n", "| method | " + " | ".join(classes) + " |",
+                 "|---|" + "---|" * len(classes)]
+        for m, per_class in rows.items():
+            row = [_fmt(100 * per_class[c][0], 100 * per_class[c][1]) if c in per_class else "" for c in classes]
+            lines.append("| " + " | ".join([METHOD_NAMES[m], *row]) + " |")
+        parts.append("\n".join(lines) + "\n")
+    if parts:
+        parts.append("\nMean ± s.e. over seeds, over the same part of training as the table above.\n")
+    return "".join(parts)
+
+
 def write_claims(out: Path, samples: dict) -> None:
     """`claims.md`: the paper's claims judged on `samples` ({table: {(method, env): per-seed metric}}), where
     some claim's two methods ran."""
@@ -438,7 +462,8 @@ def report(root: Path, out: Path) -> Path:
     success = {key: 100 * r.success for key, r in meta_world.items()}
     if md2:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "table2.md").write_text("# Table 2: Meta-World, ours beside the paper\n\n" + md2)
+        (out / "table2.md").write_text("# Table 2: Meta-World, ours beside the paper\n\n" + md2
+                                       + class_tables(meta_world))
     runs = [r for r in runs if r.env in ENVS]
     if not runs and md2:
         write_claims(out, {2: success})
