@@ -33,6 +33,7 @@ def training(name: str, members: Members, chunks: int, updates_per_chunk: int) -
     chunk = jax.jit(jax.vmap(trainer.run_chunk, in_axes=(0, None)), donate_argnums=0).lower(
         state, jnp.int32(0)).compile()
     compile_s = time.perf_counter() - t0
+    print(f"  {name}: {members.size} members compiled in {compile_s:.0f} s", flush=True)
     state, m = chunk(state, 0)
     jax.block_until_ready(m)
     t0 = time.perf_counter()
