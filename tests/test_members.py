@@ -44,3 +44,22 @@ def test_schemes_must_exist_for_the_architecture_and_not_repeat():
         make_train(CFG, inits=("bias", "film_bias"))
     with pytest.raises(ConfigError, match="repeat"):
         make_train(CFG, inits=("bias", "bias"))
+
+
+def test_one_scheme_is_the_scheme_drawn_and_the_one_recorded(tmp_path):
+    """`--inits hfi` alone trains HFI (not the config's own `init`), and config.json says so."""
+    import json
+
+    from hyperjax.runner import run
+
+    key = jax.random.PRNGKey(0)
+    drawn = jax.jit(make_train(CFG, inits=("hfi",)).init)(key).params
+    hfi = jax.jit(make_train(CFG.replace(init="hfi")).init)(key).params
+    bias = jax.jit(make_train(CFG).init)(key).params
+    for a, b in zip(jax.tree.leaves(drawn), jax.tree.leaves(hfi), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert any(not np.array_equal(a, b) for a, b in zip(jax.tree.leaves(drawn), jax.tree.leaves(bias), strict=True))
+    run("grid_bias", CFG.replace(frames=8 * 30), 1, tmp_path / "run", progress=False, inits=["hfi"])
+    saved = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert (saved["init"], saved["inits"]) == ("hfi", ["hfi"])
+

@@ -625,6 +625,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     device_list = parallel.pick_devices(devices)
     rd = _resumable(out, experiment) if resume else None
     config = rd.config if rd else config
+    if not rd and inits and len(inits) == 1:  # one scheme is the config's own (config.json records it)
+        config = config.replace(init=inits[0])
     members = rd.members if rd else Members(seeds, tuple(float(x) for x in (lrs or [config.lr])),
                                             tuple(inits or ()))
     try:

@@ -439,11 +439,13 @@ def make_encoder(config: Config, trial: Trial, agent: Agent) -> TaskEncoder:
 
 def make_train(config: Config, inits: tuple[str, ...] = ()) -> Trainer:
     """The trainer of `config`; `inits`: initialisation schemes its members may be drawn with (`init`'s
-    `scheme` indexes them; default `config.init` alone). They must share one parameter layout: the
-    hypernetwork schemes of one base size do (`check_inits`)."""
+    `scheme` indexes them; default `config.init` alone; one scheme replaces `config.init`). They must share one
+    parameter layout: the hypernetwork schemes of one base size do (`check_inits`)."""
     config = config.validate()
     inits = tuple(inits) or (config.init,)
     check_inits(config, inits)
+    if len(inits) == 1:
+        config = config.replace(init=inits[0])
     trial = make_trial(config)
     agent = Agent(EncoderConfig.of(config), PolicyConfig.of(config), trial.action_dim, trial.discrete)
     evaluation = make_eval_trial(config, trial)
