@@ -73,7 +73,7 @@ def test_varibad_state_decoder_trains_on_walker_trials():
     state, second = jax.jit(trainer.update)(state)
     assert float(second["vae_reconstruction"]) > 0 and np.isfinite(float(second["vae_loss"]))
     vae_state = state.encoder.vae
-    batch = jax.tree.map(lambda x: x[:, 0], vae_state.buffer.trials)  # each env's first (complete) trial
+    batch = vae_state.buffer.records(jnp.arange(8), jnp.zeros(8, jnp.int32))  # each env's first (complete) trial
     from hyperjax.encoders.varibad import VAE
 
     vae = VAE(EncoderConfig.of(config), trainer.trial.obs_dim, trainer.trial.action_dim, trainer.trial.discrete)

@@ -90,7 +90,7 @@ def test_elbo_terms_match_direct_numpy_computation(discrete, decoder, subsample)
                         reward=np.where(rng.uniform(size=(B, L)) < 0.3, 1.0, -0.1),
                         next_obs=rng.normal(size=(B, L, S)), valid=np.arange(L)[None] < lengths[:, None])
     batch = jax.tree.map(lambda x: jnp.asarray(x, {"f": jnp.float32, "i": jnp.int32, "b": bool}[x.dtype.kind]), batch)
-    state = varibad.init_state(vae, jax.random.PRNGKey(2), 1, L)
+    state = varibad.init_state(vae, jax.random.PRNGKey(2), 1, L, 1)
     params = jax.tree.map(lambda x: x + 0.3 * jax.random.normal(jax.random.PRNGKey(3), x.shape), state.params)
     eps = jax.random.normal(jax.random.PRNGKey(4), (L + 1, B, D))
     key = jax.random.PRNGKey(5)
@@ -200,29 +200,30 @@ def test_prior_at_every_trial_start_and_buffer_trials_reproduce_rollout_latents(
     obs = np.concatenate([np.asarray(t.x.obs) for t in trajs])
     reward = np.concatenate([np.asarray(t.reward) for t in trajs])
     action = np.concatenate([np.asarray(t.action) for t in trajs])
+    envs = jnp.arange(CFG.num_envs)
     for trial in range(2):
         steps = slice(60 * trial, 60 * (trial + 1))
         assert np.all(np.asarray(buf.length[:, trial]) == 60)
-        np.testing.assert_array_equal(np.asarray(buf.trials.obs[:, trial]), obs[steps].swapaxes(0, 1))
-        np.testing.assert_array_equal(np.asarray(buf.trials.reward[:, trial]), reward[steps].swapaxes(0, 1))
-        np.testing.assert_array_equal(np.asarray(buf.trials.action[:, trial]), action[steps].swapaxes(0, 1))
-        seq = jax.tree.map(lambda x, k=trial: jnp.swapaxes(x[:, k], 0, 1), buf.trials)
+        held = buf.records(envs, jnp.full_like(envs, trial))  # s_t rebuilt across the trial's 4 episode starts
+        np.testing.assert_array_equal(np.asarray(held.obs), obs[steps].swapaxes(0, 1))
+        np.testing.assert_array_equal(np.asarray(held.reward), reward[steps].swapaxes(0, 1))
+        np.testing.assert_array_equal(np.asarray(held.action), action[steps].swapaxes(0, 1))
+        seq = jax.tree.map(lambda x: jnp.swapaxes(x, 0, 1), held)
         mean, logvar = posteriors(params, seq)
         recomputed = np.concatenate([mean, logvar], -1)[:60]  # q_0..q_59: what the policy saw at each step
         np.testing.assert_allclose(recomputed, latents[steps], atol=1e-5)
     # the trial in progress (30 steps) is written into slot 2, and is not complete
     assert np.array_equal(np.asarray(buf.position()), np.full(CFG.num_envs, 30))
     assert np.all(np.asarray(buf.current) == 2) and np.all(np.asarray(buf.length[:, 2]) == 30)
-    np.testing.assert_array_equal(np.asarray(buf.trials.obs[:, 2, :30]), obs[120:].swapaxes(0, 1))
+    np.testing.assert_array_equal(np.asarray(buf.records(envs, jnp.full_like(envs, 2)).obs[:, :30]),
+                                  obs[120:].swapaxes(0, 1))
 
 
 def test_trial_rings_keep_each_envs_latest_complete_trials_of_any_length_and_sample_only_those():
     E, L, N = 2, 4, 4
     K = varibad.slots_per_env(N, E)
     assert K == 3 and varibad.slots_per_env(5, E) == 4 and varibad.slots_per_env(1, E) == 2
-    trials = varibad.empty_trials((E, K), L, 1, 2, True)._replace(valid=None)
-    buffer = varibad.TrialBuffer(trials, jnp.zeros((E, K), jnp.int32), jnp.zeros(E, jnp.int32))
-    state = varibad.VAEState(None, None, buffer)
+    state = varibad.VAEState(None, None, varibad.empty_buffer(E, K, L, 1, 1, 2, True))
     for step in range(8):  # env 0 ends a trial every 2 steps, env 1 every 4
         done = jnp.array([step % 2 == 1, step % 4 == 3])
         state = varibad.record(state, jnp.full((E, 1), float(step)), jnp.zeros(E, jnp.int32), jnp.full(E, step * 1.0),
@@ -246,6 +247,53 @@ def test_trial_rings_keep_each_envs_latest_complete_trials_of_any_length_and_sam
         counts[tuple(r)] += 1  # KeyError: an evicted or in-progress trial was drawn
         np.testing.assert_array_equal(valid, np.arange(L) < lengths[tuple(r)])
     assert all(850 < c < 1150 for c in counts.values()), counts
+
+
+def test_buffer_keeps_each_state_once_and_gives_back_every_transition_exactly():
+    """The buffer stores s_t only where it is not the previous s_{t+1} (trial and episode starts) and `records`
+    rebuilds it: against a plain record of (s_t, a_t, r_t, s_{t+1}) over trials of 3 episodes of random
+    lengths, rings wrapping, and episodes that end in the very state the next one starts from."""
+    E, L, N, S = 3, 12, 3, 2
+    rng = np.random.default_rng(0)
+    K = varibad.slots_per_env(6, E)
+    state = varibad.VAEState(None, None, varibad.empty_buffer(E, K, L, N, S, 2, True))
+    plain = [[[]] for _ in range(E)]  # per env: its trials, each a list of (s, a, r, s')
+    obs = rng.normal(size=(E, S)).astype(np.float32)
+    episode, left = np.zeros(E, int), rng.integers(1, 5, E)  # episodes of 1-4 steps: trials of at most L
+    record = jax.jit(varibad.record)
+    for _ in range(60):
+        action = rng.integers(0, 2, E)
+        reward = rng.normal(size=E).astype(np.float32)
+        nxt = rng.normal(size=(E, S)).astype(np.float32)
+        left -= 1
+        episode_done = left == 0
+        done = episode_done & (episode == N - 1)
+        reset = np.where(rng.uniform(size=(E, 1)) < 0.3, nxt, rng.normal(size=(E, S)).astype(np.float32))
+        state = record(state, jnp.asarray(obs), jnp.asarray(action, jnp.int32), jnp.asarray(reward),
+                       jnp.asarray(nxt), jnp.asarray(done))
+        for e in range(E):
+            plain[e][-1].append((obs[e].copy(), action[e], reward[e], nxt[e].copy()))
+            if done[e]:
+                plain[e].append([])
+        obs = np.where(episode_done[:, None], reset, nxt)
+        episode = np.where(done, 0, episode + episode_done)
+        left = np.where(episode_done, rng.integers(1, 5, E), left)
+    buf = state.buffer
+    checked = 0
+    for e in range(E):
+        complete = plain[e][:-1][-(K - 1):]  # the ring keeps each env's latest K - 1 complete trials
+        slots = [(int(buf.current[e]) - len(complete) + i) % K for i in range(len(complete))]
+        for trial, k in zip(complete, slots, strict=True):
+            held = buf.records(jnp.array([e]), jnp.array([k]))
+            n = len(trial)
+            assert int(buf.length[e, k]) == n and np.asarray(held.valid[0]).tolist() == [True] * n + [False] * (L - n)
+            np.testing.assert_array_equal(np.asarray(held.obs[0, :n]), np.stack([x[0] for x in trial]))
+            np.testing.assert_array_equal(np.asarray(held.action[0, :n]), [x[1] for x in trial])
+            np.testing.assert_array_equal(np.asarray(held.reward[0, :n]), [x[2] for x in trial])
+            np.testing.assert_array_equal(np.asarray(held.next_obs[0, :n]), np.stack([x[3] for x in trial]))
+            checked += 1
+    assert checked >= 2 * E
+    assert buf.trials.start_obs.shape == (E, K, N, S) and not hasattr(buf.trials, "obs")
 
 
 # --- the RL loss does not train the encoder ------------------------------------------------------

@@ -147,7 +147,8 @@ class Trainer:
             params = init_params(self.agent, k_params, trial.obs_dim)
         opt_state = set_learning_rate(self.optimizer.init(params), cfg.lr if lr is None else lr)
         env = self.reset_envs(k_env, cfg.num_envs)
-        encoder = self.encoder.init(jax.random.fold_in(k_params, 1), cfg.num_envs, trial.max_trial_length)
+        encoder = self.encoder.init(jax.random.fold_in(k_params, 1), cfg.num_envs, trial.max_trial_length,
+                                    trial.n_episodes)
         return TrainState(params, opt_state, init_stats((trial.obs_dim,)), init_stats(), env, key, jnp.int32(0),
                           encoder)
 

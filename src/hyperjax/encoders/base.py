@@ -3,7 +3,7 @@
 A `TaskEncoder` is a NamedTuple of pure functions over the encoder's own state, in the spirit of
 optax's `GradientTransformation`. The trainer calls them in this order for every step and update:
 
-    state = enc.init(key, num_envs, trial_length)     once per member
+    state = enc.init(key, num_envs, trial_length, episodes)   once per member (episodes: per trial)
     h, latent = enc.latent(params, state, h, x)       before acting at step t (history up to s_t)
     latent = enc.policy_input(state, latent)          as the policy's latent encoder receives it
     h = enc.observe(state, h, a_t, r_t, s_t+1, done)  after the env step (done: the trial ended)

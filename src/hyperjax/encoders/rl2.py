@@ -80,7 +80,7 @@ def task_encoder(agent, hidden_size: int) -> TaskEncoder:
         return agent.apply(params, h0, xs, method="encode_sequence")
 
     return TaskEncoder(
-        init=lambda key, num_envs, trial_length: None,
+        init=lambda key, num_envs, trial_length, episodes: None,
         latent=latent,
         policy_input=lambda state, latent: latent,
         observe=lambda state, h, action, reward, next_obs, done: h,

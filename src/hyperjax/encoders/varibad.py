@@ -36,6 +36,12 @@ The other K - 1 slots hold its most recent complete trials, so the buffer keeps 
 the complete ones. Each step writes E transitions in place; no trial is ever copied. Trials may
 straddle rollouts and have any length (MuJoCo terminations end episodes early), and nothing depends on
 `num_steps`: a trial is sampled only once complete.
+
+A slot keeps s_t only where it is not s_{t-1}'s successor, i.e. where an episode starts (`StoredTrials`):
+elsewhere s_t is the stored s_{t}' = next_obs of step t - 1, so a trial costs one state per transition plus
+one per episode instead of two per transition, and `TrialBuffer.records` gives back the same `TrialRecord`
+bit for bit. The reference keeps both (VariBAD's `RolloutStorageVAE`: prev_state and next_state); at its
+10,000-trial buffer the copy was about half the training state (30 Ant-Dir members: 6.2 of 15.2 GiB).
 """
 
 from __future__ import annotations
@@ -303,13 +309,27 @@ def elbo_loss(vae: VAE, params, batch: TrialRecord, key: jax.Array):
 # --- trial buffer ----------------------------------------------------------------------------
 
 
+class StoredTrials(NamedTuple):
+    """Trials as a buffer keeps them, `(E, K, L, ...)` per step and `(E, K, N, S)` per episode.
+
+    s_t is `next_obs[t - 1]` except at the steps flagged `restart` (t = 0 and every episode start), whose
+    states are `start_obs[j]`, j the number of restarts before t."""
+
+    action: jax.Array  # (E, K, L) int32 or (E, K, L, A)
+    reward: jax.Array  # (E, K, L)
+    next_obs: jax.Array  # (E, K, L, S)
+    restart: jax.Array  # (E, K, L) bool: s_t is not next_obs[t - 1]
+    start_obs: jax.Array  # (E, K, N, S): the states of the restarts, in order (N: episodes per trial)
+
+
 class TrialBuffer(NamedTuple):
     """Each env's ring of K trial slots; slot `current[e]` holds env e's trial in progress."""
 
-    trials: TrialRecord  # (E, K, L, ...) with valid=None: `length` says which steps hold data
+    trials: StoredTrials
     length: jax.Array  # (E, K) int32, transitions written into each slot (0: unused; the current slot's: the
     #                    env's position in its trial in progress)
     current: jax.Array  # (E,) int32, the slot each env is writing
+    restarts: jax.Array  # (E,) int32, restarts written into each env's trial in progress
 
     def complete(self) -> jax.Array:
         """(E, K) bool: the slots that hold a complete trial."""
@@ -319,6 +339,18 @@ class TrialBuffer(NamedTuple):
     def position(self) -> jax.Array:
         """(E,) int32: index of each env's next transition within its trial in progress."""
         return self.length[jnp.arange(self.current.shape[0]), self.current]
+
+    def records(self, e: jax.Array, k: jax.Array) -> TrialRecord:
+        """The trials in slots (e, k) (index arrays of one shape), `(*e.shape, L, ...)`, with s_t filled in and
+        `valid` masking the steps past each slot's length."""
+        stored = jax.tree.map(lambda x: x[e, k], self.trials)
+        episode = jnp.clip(jnp.cumsum(stored.restart, axis=-1) - 1, 0, stored.start_obs.shape[-2] - 1)
+        starts = jnp.take_along_axis(stored.start_obs, episode[..., None], axis=-2)  # (..., L, S)
+        successors = jnp.concatenate([stored.next_obs[..., :1, :], stored.next_obs[..., :-1, :]], axis=-2)
+        obs = jnp.where(stored.restart[..., None], starts, successors)
+        L = stored.reward.shape[-1]
+        return TrialRecord(obs, stored.action, stored.reward, stored.next_obs,
+                           jnp.arange(L) < self.length[e, k][..., None])
 
 
 class VAEState(NamedTuple):
@@ -334,22 +366,45 @@ def empty_trials(shape: tuple[int, ...], length: int, obs_dim: int, action_dim: 
     return TrialRecord(jnp.zeros((*s, obs_dim)), action, jnp.zeros(s), jnp.zeros((*s, obs_dim)), jnp.zeros(s, bool))
 
 
+def empty_buffer(num_envs: int, slots: int, length: int, episodes: int, obs_dim: int, action_dim: int,
+                 discrete: bool) -> TrialBuffer:
+    """An empty buffer of `slots` trials of at most `length` transitions and `episodes` episodes per env."""
+    shape = (num_envs, slots)
+    empty = empty_trials(shape, length, obs_dim, action_dim, discrete)
+    trials = StoredTrials(empty.action, empty.reward, empty.next_obs, jnp.zeros((*shape, length), bool),
+                          jnp.zeros((*shape, episodes, obs_dim)))
+    return TrialBuffer(trials, jnp.zeros(shape, jnp.int32), jnp.zeros(num_envs, jnp.int32),
+                       jnp.zeros(num_envs, jnp.int32))
+
+
 def slots_per_env(buffer_trials: int, num_envs: int) -> int:
     """K: enough complete trials per env for `buffer_trials` in all, plus the slot in progress."""
     return -(-buffer_trials // num_envs) + 1
 
 
 def record(state: VAEState, obs, action, reward, next_obs, done) -> VAEState:
-    """Write one step of every env `(E, ...)` into its current slot; envs whose trial ended (`done (E,)`) move on."""
+    """Write one step of every env `(E, ...)` into its current slot; envs whose trial ended (`done (E,)`) move on.
+
+    s_t (`obs`) is kept only where it differs from the slot's previous next_obs (t = 0, an episode start), into
+    the next of the slot's `N` episode states; a trial must restart at most N times (the trainer's trials
+    restart once per episode)."""
     buffer = state.buffer
+    trials = buffer.trials
     E, K = buffer.length.shape
     env, slot, t = jnp.arange(E), buffer.current, buffer.position()
-    step = TrialRecord(obs, action, reward, next_obs, None)
-    trials = jax.tree.map(lambda b, x: b.at[env, slot, t].set(x), buffer.trials, step)
+    previous = trials.next_obs[env, slot, jnp.maximum(t - 1, 0)]
+    restart = (t == 0) | jnp.any(obs != previous, axis=-1)
+    j = jnp.minimum(buffer.restarts, trials.start_obs.shape[2] - 1)
+    start_obs = trials.start_obs.at[env, slot, j].set(
+        jnp.where(restart[:, None], obs, trials.start_obs[env, slot, j]))
+    trials = StoredTrials(trials.action.at[env, slot, t].set(action), trials.reward.at[env, slot, t].set(reward),
+                          trials.next_obs.at[env, slot, t].set(next_obs), trials.restart.at[env, slot, t].set(restart),
+                          start_obs)
     length = buffer.length.at[env, slot].set(t + 1)
     current = jnp.where(done, (slot + 1) % K, slot)
     length = length.at[env, current].set(jnp.where(done, 0, t + 1))  # a new trial starts empty (evicting the slot)
-    return state._replace(buffer=TrialBuffer(trials, length, current))
+    restarts = jnp.where(done, 0, buffer.restarts + restart)
+    return state._replace(buffer=TrialBuffer(trials, length, current, restarts))
 
 
 def sample_trials(buffer: TrialBuffer, key: jax.Array, n: int) -> TrialRecord:
@@ -357,10 +412,7 @@ def sample_trials(buffer: TrialBuffer, key: jax.Array, n: int) -> TrialRecord:
     E, K = buffer.length.shape
     complete = buffer.complete().reshape(-1)
     idx = jax.random.choice(key, E * K, (n,), p=complete / jnp.maximum(jnp.sum(complete), 1))
-    e, k = idx // K, idx % K
-    L = buffer.trials.reward.shape[2]
-    trials = jax.tree.map(lambda x: x[e, k], buffer.trials)
-    return trials._replace(valid=jnp.arange(L) < buffer.length[e, k][:, None])
+    return buffer.records(idx // K, idx % K)
 
 
 # --- training --------------------------------------------------------------------------------
@@ -370,13 +422,12 @@ def make_optimizer(config: EncoderConfig) -> optax.GradientTransformation:
     return optax.adam(config.vae_lr)
 
 
-def init_state(vae: VAE, key: jax.Array, num_envs: int, max_trial_length: int) -> VAEState:
+def init_state(vae: VAE, key: jax.Array, num_envs: int, max_trial_length: int, episodes: int) -> VAEState:
     cfg = vae.config
     one = empty_trials((1,), 1, vae.obs_dim, vae.action_dim, vae.discrete)
     params = vae.init(key, jnp.zeros((1, cfg.gru_size)), one.action[:, 0], one.reward[:, 0], one.next_obs[:, 0])
-    shape = (num_envs, slots_per_env(cfg.vae_buffer_trials, num_envs))
-    trials = empty_trials(shape, max_trial_length, vae.obs_dim, vae.action_dim, vae.discrete)._replace(valid=None)
-    buffer = TrialBuffer(trials, jnp.zeros(shape, jnp.int32), jnp.zeros(num_envs, jnp.int32))
+    buffer = empty_buffer(num_envs, slots_per_env(cfg.vae_buffer_trials, num_envs), max_trial_length, episodes,
+                          vae.obs_dim, vae.action_dim, vae.discrete)
     return VAEState(params, make_optimizer(cfg).init(params), buffer)
 
 
@@ -421,8 +472,9 @@ def task_encoder(vae: VAE) -> TaskEncoder:
     `normalise_latent`, and the PPO loss reuses the rollout's latents."""
     cfg = vae.config
 
-    def init(key, num_envs, trial_length):
-        return EncoderState(init_state(vae, key, num_envs, trial_length), init_stats((2 * cfg.latent_dim,)))
+    def init(key, num_envs, trial_length, episodes):
+        return EncoderState(init_state(vae, key, num_envs, trial_length, episodes),
+                            init_stats((2 * cfg.latent_dim,)))
 
     def latent(params, state, h, x):
         mean, logvar = vae.apply(state.vae.params, h, method=VAE.latent)  # q_t; the prior at a trial start
