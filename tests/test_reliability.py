@@ -14,6 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import jax
 import numpy as np
@@ -326,6 +327,37 @@ def test_more_seeds_than_memory_refuses_with_the_estimate(tmp_path, capsys):
                      "--set", "num_envs=16", "num_steps=60"], capsys)
     assert code == 2 and len(err.splitlines()) == 1 and "1,000,000 members need about" in err, err
     assert "GiB of 1 cpu device(s)" in err and not (tmp_path / "r").exists()
+
+
+def test_checkpoints_kept_fit_the_disk_and_a_disk_without_room_for_two_refuses(tmp_path, monkeypatch):
+    """Keeping k checkpoints takes room for k + 1 (the newest is written before the oldest goes); the ones already
+    in the run count as room. A run on a disk with room for 3 keeps 2, and one without room for 2 never starts."""
+    from hyperjax import runner
+
+    free = {"bytes": 0}
+    monkeypatch.setattr(runner.shutil, "disk_usage", lambda path: SimpleNamespace(free=free["bytes"]))
+    out = tmp_path / "r"
+    for room, keep in [(100, 3), (4, 3), (3.9, 2), (2, 1)]:
+        free["bytes"] = int(room * 1000)
+        assert runner.checkpoints_to_keep(out, 1000) == keep, room
+    (out / rundir.CHECKPOINTS / "7").mkdir(parents=True)
+    (out / rundir.CHECKPOINTS / "7" / "data").write_bytes(b"x" * 1000)
+    free["bytes"] = 1000
+    assert runner.checkpoints_to_keep(out, 1000) == 1  # the held checkpoint's room and the free room: 2
+    free["bytes"] = 999
+    with pytest.raises(RunError, match="two must fit"):
+        runner.checkpoints_to_keep(out, 1000)
+
+    state = runner.state_bytes(runner.make_train(TINY), rundir.Members(1, (TINY.lr,)))
+    free["bytes"] = 3 * state
+    notes = []
+    run("tiny", TINY, 1, tmp_path / "run", progress=False, log_fn=notes.append)  # 6 chunks, a save after each
+    steps = sorted(int(p.name) for p in (tmp_path / "run" / rundir.CHECKPOINTS).iterdir() if p.name.isdigit())
+    assert steps == [5, 6] and any("keeping the newest 2 checkpoint(s)" in n for n in notes), (steps, notes)
+    free["bytes"] = state
+    with pytest.raises(RunError, match="two must fit"):
+        run("tiny", TINY, 1, tmp_path / "never", progress=False)
+    assert not (tmp_path / "never").exists()
 
 
 def test_a_path_component_too_long_or_unwritable_out_exits_2(tmp_path, capsys, monkeypatch):

@@ -6,7 +6,8 @@ directory's lock, restores or checks the directory (rundir.py), compiles, and on
 it pulls a few scalars per member to the host, calls `progress_fn`, appends a row to `metrics.csv` (and
 TensorBoard), and saves a verified checkpoint every `checkpoint_every` chunks (but not within
 `checkpoint_min_seconds` of the previous one, so that saving stays a small share of training however short
-the chunks), at the end, and at a stop. SIGINT or SIGTERM finishes the chunk in flight, saves, and raises
+the chunks), at the end, and at a stop, keeping the newest 3 (fewer where its disk has room for fewer; a run
+refuses to start where 2 do not fit). SIGINT or SIGTERM finishes the chunk in flight, saves, and raises
 `RunInterrupted`; `--resume` continues from the newest intact checkpoint with identical results. A member
 whose loss or parameters go non-finite is recorded as diverged and the others go on; when none is left the
 run stops with `TrainingFailed`, keeping the last good checkpoint.
@@ -17,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -338,10 +340,34 @@ class StopSignals:
 # --- budget ----------------------------------------------------------------------------------------
 
 MAX_UPDATES = 2**31 - 1  # TrainState.update is int32
+KEEP_CHECKPOINTS = 3  # the newest checkpoints a run keeps, where its disk has room
 
 
 def tree_bytes(tree) -> int:
     return sum(math.prod(x.shape) * np.dtype(x.dtype).itemsize for x in jax.tree.leaves(tree))
+
+
+def checkpoints_to_keep(out: Path, checkpoint_bytes: int, most: int = KEEP_CHECKPOINTS) -> int:
+    """How many checkpoints the run in `out` keeps: `most`, or fewer where the disk holding `out` has room for
+    fewer. A save writes the newest before the oldest is removed, so keeping k takes room for k + 1; the
+    checkpoints already in `out` count as room (they rotate). RunError where not even 2 fit (one kept intact
+    while the next is written). `checkpoint_bytes`: one checkpoint's size at most (orbax compresses, so a
+    nearly empty trial buffer takes less)."""
+    existing = out / rundir.CHECKPOINTS
+    try:
+        held = sum(f.stat().st_size for f in existing.rglob("*") if f.is_file()) if existing.is_dir() else 0
+    except OSError:  # a path that cannot exist (a name too long): its writes are refused later, in one line
+        held = 0
+    where = out
+    while not os.path.exists(where):
+        where = where.parent
+    room = shutil.disk_usage(where).free + held
+    keep = min(most, room // max(checkpoint_bytes, 1) - 1)
+    if keep < 1:
+        raise RunError(f"a checkpoint of this run takes up to {checkpoint_bytes / 2**30:,.1f} GiB and the disk of "
+                       f"{out} has room for {room / 2**30:,.1f} GiB: two must fit (the newest is written before the "
+                       f"oldest is removed); free space there or use fewer --seeds/--lrs")
+    return int(keep)
 
 
 def memory_estimate(trainer, members: Members) -> tuple[int, int]:
@@ -355,6 +381,11 @@ def memory_estimate(trainer, members: Members) -> tuple[int, int]:
     state = tree_bytes(one) + 2 * tree_bytes(one.params)
     per_env = tree_bytes(one.env._replace(trial_state=None)) / config.num_envs  # not the simulator's state
     return members.size * state, int(3 * members.size * config.num_steps * config.num_envs * per_env)
+
+
+def state_bytes(trainer, members: Members) -> int:
+    """Bytes of the training state of all members: what a checkpoint holds (eval_shape, no compute)."""
+    return members.size * tree_bytes(jax.eval_shape(trainer.init, jax.random.PRNGKey(0), trainer.config.lr))
 
 
 def device_memory(devices: list) -> int:
@@ -461,7 +492,8 @@ def _wandb_run(out: Path, experiment: str, config: Config, members: Members, pro
 
 
 def _open(out: Path, experiment: str, config: Config, members: Members, start: _Start, success: bool,
-          classes: dict[str, tuple[str, ...]], wandb: str | None = None, **loop) -> _Loop:
+          classes: dict[str, tuple[str, ...]], wandb: str | None = None, keep: int = KEEP_CHECKPOINTS,
+          **loop) -> _Loop:
     """The first writes of a run: archive what it replaces, set damaged checkpoints aside, write config.json,
     truncate diverged.json, metrics.csv and TensorBoard to the starting chunk, open the checkpointer."""
     from hyperjax.checkpoint import Checkpointer
@@ -478,7 +510,7 @@ def _open(out: Path, experiment: str, config: Config, members: Members, start: _
                      writes=writer,
                      wandb=_wandb_run(out, experiment, config, members, wandb) if wandb and writer else None)
     return _Loop(out, experiment, config, members, chunk=start.chunk,
-                 ckpt=Checkpointer(out / rundir.CHECKPOINTS, manifest=writer),
+                 ckpt=Checkpointer(out / rundir.CHECKPOINTS, keep=keep, manifest=writer),
                  log=log, tracker=DivergenceTracker(members.labels, diverged),
                  policy=SavePolicy(config.checkpoint_every, config.checkpoint_min_seconds, time.perf_counter()),
                  train_seconds=log.last_train_seconds, **loop)
@@ -634,6 +666,8 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
     except ValueError as e:  # ConfigError included: a setting the trainer cannot build
         raise RunError(" ".join(str(e).split())) from None
     check_budget(trainer, members, device_list)
+    checkpoint_bytes = state_bytes(trainer, members)
+    keep = checkpoints_to_keep(out, checkpoint_bytes)
     writer = distributed.is_writer()
     with StopSignals() as signals, rundir.Lock(out) if writer else contextlib.nullcontext():
         try:
@@ -650,7 +684,11 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         success = (trainer.eval_trial or trainer.trial).has_success
         per_class = trainer.class_trials()
         classes = {name: per_class[k].class_names for name, k in CLASS_SERIES.items() if k in per_class}
-        lp = _open(out, experiment, config, members, start, success, classes, wandb, state=state, chunk_fn=chunk_fn,
+        if keep < KEEP_CHECKPOINTS:
+            log_fn(f"keeping the newest {keep} checkpoint(s), not {KEEP_CHECKPOINTS}: the disk of {out} has room for "
+                   f"no more (each up to {checkpoint_bytes / 2**30:,.1f} GiB)")
+        lp = _open(out, experiment, config, members, start, success, classes, wandb, keep, state=state,
+                   chunk_fn=chunk_fn,
                    signals=signals, progress_fn=progress_fn or bar, log_fn=log_fn if writer else _silent,
                    finite_fn=jax.jit(lambda s: _all_finite(s.params), out_shardings=parallel.replicated(device_list)))
         try:
