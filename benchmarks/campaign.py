@@ -1,6 +1,6 @@
 """Run a plan of trainings across the GPU machine's 10-minute calls, continuing cut runs from /tmp.
 
-    python benchmarks/campaign.py PLAN [--out DIR] [--deadline-seconds S] [--dry-run]
+    python benchmarks/campaign.py PLAN [--out DIR] [--deadline-seconds S] [--dry-run [--device-gib G] [--disk-gib G]]
     python benchmarks/campaign.py collect TAR [--results DIR]
 
 A plan (`benchmarks/plans/*.json`) is a JSON object: `results` (the folder its finished runs are collected
@@ -35,6 +35,10 @@ Checkpoints stay in STATE.
 `collect TAR` writes the finished and failed runs of a returned tar into the plan's results folder (never over
 a different finished run there: that run is refused, and the exit code is 1) and appends the log lines it does
 not yet hold to `<results>/campaign_log.jsonl`. Unfinished runs are listed, not written.
+
+`--dry-run` checks every entry against the experiment registry, prints its device memory estimate and checkpoint
+size (as `hyperjax run` reckons them; naming an entry that would not fit `--device-gib` of device memory or two
+of whose checkpoints would not fit `--disk-gib` of disk) and the commands the next call would run.
 
 Exit codes: 0 done, 1 some run refused by `collect`, 2 a bad plan, tar or argument (one line on stderr).
 """
@@ -425,8 +429,30 @@ def _relative(path: Path) -> Path:
         return Path(path).resolve()
 
 
-def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float) -> int:
-    """Print what the next call would do; check every entry's experiment and overrides. 2 if one is invalid."""
+_PER_MEMBER: dict = {}
+
+
+def footprint(entry: Entry, cfg) -> tuple[float, float]:
+    """(device memory estimate, checkpoint size) of an entry's run in GiB, as `hyperjax run` reckons them: both
+    are one member's times the member count (seeds x rates x schemes share every shape), one member's computed
+    once per experiment and overrides."""
+    from hyperjax import runner
+    from hyperjax.rundir import Members
+
+    key = (entry.experiment, entry.set)
+    if key not in _PER_MEMBER:
+        trainer, one = runner.make_train(cfg), Members(1, (cfg.lr,))
+        _PER_MEMBER[key] = (sum(runner.memory_estimate(trainer, one)), runner.state_bytes(trainer, one))
+    members = Members(entry.seeds, entry.lrs or (cfg.lr,), entry.inits).size
+    memory, state = _PER_MEMBER[key]
+    return members * memory / 2**30, members * state / 2**30
+
+
+def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, device_gib: float = 0.0,
+            disk_gib: float = 0.0) -> int:
+    """Print what the next call would do; check every entry's experiment and overrides (2 if one is invalid), and
+    with `device_gib` / `disk_gib` say where a run would not fit the device's memory or two of its checkpoints
+    the disk (`hyperjax run` refuses such a run before compiling: the call goes on to the next entry)."""
     from hyperjax import experiments
     from hyperjax.config import ConfigError, apply_overrides
 
@@ -439,6 +465,13 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float) -> in
             print(f"{entry.name}: invalid: {e}")
             invalid += 1
             continue
+        if device_gib or disk_gib:
+            memory, checkpoint = footprint(entry, cfg)
+            over = [f"{what} {need:,.1f} GiB > {have:,.1f}" for what, need, have in
+                    (("device memory", memory, device_gib), ("two checkpoints", 2 * checkpoint, disk_gib)) if have
+                    and need > have]
+            print(f"{entry.name}: device memory about {memory:,.1f} GiB, a checkpoint up to {checkpoint:,.1f} GiB"
+                  + (f"; does not fit: {', '.join(over)}" if over else ""))
         st = status(plan, entry, events)
         run_dir = plan.state / entry.name
         if st != "todo":
@@ -555,10 +588,16 @@ def main(argv: list[str] | None = None) -> int:
                        help="also write OUT/jaxcache.tgz, the compilation cache, for a later fresh machine (carry it "
                             "unpacked in .jaxcache/); skipped when over 16 MiB")
         p.add_argument("--dry-run", action="store_true", help="print what the next call would do; run nothing")
+        p.add_argument("--device-gib", type=float, default=78.0,
+                       help="dry run: the device memory every entry must fit (default 78: an H100; 0: no check)")
+        p.add_argument("--disk-gib", type=float, default=64.0,
+                       help="dry run: the disk two checkpoints of every entry must fit (default 64: the device "
+                            "machine's; 0: no check)")
         a = p.parse_args(argv)
         plan = load_plan(a.plan, a.state)
         if a.dry_run:
-            return dry_run(plan, a.deadline_seconds - (started - a.since), a.min_start_seconds)
+            return dry_run(plan, a.deadline_seconds - (started - a.since), a.min_start_seconds, a.device_gib,
+                           a.disk_gib)
         out = a.out or (Path(os.environ["OUT"]) if os.environ.get("OUT") else None)
         if out is None:
             raise UsageError("no output folder: pass --out DIR or set $OUT")

@@ -170,6 +170,27 @@ def test_committed_plans_parse():
     assert {e.frames for e in table1.entries if not e.experiment.startswith("humanoid")} == {75_000_000}
 
 
+def test_dry_run_says_which_entries_fit_the_device_machine(capsys):
+    """The dry run reckons each entry's device memory and checkpoint size as `hyperjax run` does (the short
+    Table 1 plan is meant for one H100 machine: every entry fits), and names an entry that does not fit."""
+    for name in ("table1_short", "grid_faithful"):
+        assert campaign.main([str(ROOT / "benchmarks" / "plans" / f"{name}.json"), "--dry-run"]) == 0
+        lines = [x for x in capsys.readouterr().out.splitlines() if "device memory about" in x]
+        assert len(lines) == len(campaign.load_plan(ROOT / "benchmarks" / "plans" / f"{name}.json").entries)
+        assert not any("does not fit" in x for x in lines), lines
+    plan = campaign.load_plan(ROOT / "benchmarks" / "plans" / "table1_short.json")
+    hn = next(e for e in plan.entries if e.name == "cheetah_dir_hn")
+    from hyperjax import experiments
+    from hyperjax.config import apply_overrides
+    memory, checkpoint = campaign.footprint(hn, apply_overrides(experiments.get(hn.experiment), list(hn.set)))
+    assert 0 < checkpoint < memory  # 30 members: a checkpoint holds the state, the device also the rollouts
+    assert campaign.main([str(ROOT / "benchmarks" / "plans" / "table1_short.json"), "--dry-run", "--disk-gib",
+                          f"{checkpoint:.3f}"]) == 0
+    out = capsys.readouterr().out
+    assert f"cheetah_dir_hn: device memory about {memory:,.1f} GiB, a checkpoint up to {checkpoint:,.1f} GiB; " \
+        f"does not fit: two checkpoints {2 * checkpoint:,.1f} GiB > {checkpoint:,.1f}" in out, out
+
+
 def test_collect_rejects_a_foreign_tar(tmp_path):
     bad = tmp_path / "x.tar.gz"
     with tarfile.open(bad, "w:gz") as tar:
