@@ -5,6 +5,7 @@
     python benchmarks/bench_metaworld.py --native               # native Meta-World, per core
     python benchmarks/bench_metaworld.py --set iterations=4 ls_iterations=10
     python benchmarks/bench_metaworld.py --scripted [--native]  # scripted policy's success, 50+50 tasks
+    python benchmarks/bench_metaworld.py --scripted --horizon 150 --tasks 20   # a shorter check (CPU)
 
 MJX: `envs` environments on distinct train tasks, `steps` env steps (5 physics steps each) of
 uniform random actions in one jitted `lax.scan`, timed after a compiled warm-up call; compile time
@@ -13,7 +14,10 @@ is the first call's. Native: one `metaworld` env in this process (the shim of
 shim's array-based `touching_object` and with metaworld's own per-contact loop.
 Scripted: Meta-World's scripted pick-place policy (given the goal) for one 500-step episode on
 each of the 50 train and 50 test variations of ML1 (seed 0); success as the reference counts it
-(`info["success"]` in any step of the episode) and at the episode's last step.
+(`info["success"]` in any step of the episode) and at the episode's last step, and the first step
+of success per task. `--horizon H` ends every episode after H steps (success in any of them, and at
+step H) and `--tasks N` takes the first N variations of each split, on both sides alike, so that MJX
+on a CPU can be compared with native at the same cut.
 Prints one table (markdown).
 """
 
@@ -85,7 +89,7 @@ def bench_native(steps: int, array_contacts: bool) -> float:
     return steps / (time.perf_counter() - t)
 
 
-def scripted_mjx(overrides: dict) -> dict:
+def scripted_mjx(overrides: dict, horizon: int, n_tasks: int) -> dict:
     import jax
     import jax.numpy as jnp
     from hyperjax_envs.metaworld.pick_place import ML1PickPlace
@@ -94,28 +98,29 @@ def scripted_mjx(overrides: dict) -> dict:
     out = {}
     for split in ("train", "test"):
         env = ML1PickPlace(split=split, **overrides)
-        task = jax.vmap(env.task)(jnp.arange(50))
+        task = jax.vmap(env.task)(jnp.arange(n_tasks))
 
         @jax.jit
         def episode(task, env=env):
-            state, obs = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), 50), task)
+            keys = jax.random.split(jax.random.key(0), n_tasks)
+            state, obs = jax.vmap(env.reset)(keys, task)
 
             def body(carry, _):
-                s, o, any_s = carry
+                s, o = carry
                 a = jax.vmap(pick_place_action)(o, s.task.vec[:, 3:6])
-                s, o, _, _ = jax.vmap(env.step)(jax.random.split(jax.random.key(0), 50), s, a)
-                return (s, o, any_s | s.success), None
+                s, o, _, _ = jax.vmap(env.step)(keys, s, a)
+                return (s, o), s.success
 
-            (s, _, any_s), _ = jax.lax.scan(body, (state, obs, jnp.zeros(50, bool)), None, length=env.episode_length)
-            return any_s, s.success
+            _, success = jax.lax.scan(body, (state, obs), None, length=min(horizon, env.episode_length))
+            return success
 
         t = time.perf_counter()
-        any_s, last = jax.block_until_ready(episode(task))
-        out[split] = (np.asarray(any_s), np.asarray(last), time.perf_counter() - t)
+        out[split] = (*outcomes(np.asarray(jax.block_until_ready(episode(task)))), time.perf_counter() - t)
+        print_scripted("MJX", {split: out[split]})
     return out
 
 
-def scripted_native() -> dict:
+def scripted_native(horizon: int, n_tasks: int) -> dict:
     from hyperjax_envs.metaworld import native
     from metaworld.policies import SawyerPickPlaceV3Policy
 
@@ -123,28 +128,38 @@ def scripted_native() -> dict:
     for split in ("train", "test"):
         env, tasks = native.make_ml1(split, seed=0)
         goals = native.task_rand_vecs(tasks)[:, 3:]
-        any_s, last = np.zeros(50, bool), np.zeros(50, bool)
+        success = np.zeros((min(horizon, env.max_path_length), n_tasks), bool)
         t = time.perf_counter()
-        for i in range(50):
+        for i in range(n_tasks):
             env.set_task(tasks[i])
             obs, _ = env.reset()
-            for _ in range(500):
+            for step in range(len(success)):
                 o = obs.copy()
                 o[-3:] = goals[i]
                 obs, _, _, _, info = env.step(policy.get_action(o))
-                any_s[i] |= info["success"] > 0
-            last[i] = info["success"] > 0
-        out[split] = (any_s, last, time.perf_counter() - t)
+                success[step, i] = info["success"] > 0
+        out[split] = (*outcomes(success), time.perf_counter() - t)
     return out
 
 
+def outcomes(success: np.ndarray) -> tuple:
+    """(steps, tasks) per-step success -> success in any step, at the last step, and the first step
+    of success per task (1-based; 0 where the task never succeeds)."""
+    any_s = success.any(axis=0)
+    return any_s, success[-1], np.where(any_s, success.argmax(axis=0) + 1, 0), len(success)
+
+
 def print_scripted(label: str, res: dict) -> None:
-    print(f"| {label} | split | success in any step | success at step 500 | wall s |")
-    print("|---|---|---|---|---|")
-    for split, (any_s, last, wall) in res.items():
-        print(f"| {label} | {split} | {any_s.mean():.2f} ({any_s.sum()}/50) | {last.mean():.2f} | {wall:.1f} |")
-    for split, (any_s, _, _) in res.items():
-        print(f"{label} {split} failed tasks: {np.flatnonzero(~any_s).tolist()}")
+    print(f"| {label} | split | success in any step | success at the last step | first success step (median, max) | "
+          "wall s |")
+    print("|---|---|---|---|---|---|")
+    for split, (any_s, last, first, horizon, wall) in res.items():
+        hit = first[any_s]
+        steps = f"{np.median(hit):.0f}, {hit.max()}" if hit.size else "-"
+        print(f"| {label} | {split} | {any_s.mean():.2f} ({any_s.sum()}/{any_s.size}) | {last.mean():.2f} "
+              f"(step {horizon}) | {steps} | {wall:.1f} |")
+    for split, (any_s, *_) in res.items():
+        print(f"{label} {split} failed tasks: {np.flatnonzero(~any_s).tolist()}", flush=True)
 
 
 def main(argv=None) -> int:
@@ -154,8 +169,12 @@ def main(argv=None) -> int:
     p.add_argument("--native", action="store_true", help="time native Meta-World instead (one core)")
     p.add_argument("--native-steps", type=int, default=2000)
     p.add_argument("--scripted", action="store_true", help="scripted policy's success over 50+50 tasks")
+    p.add_argument("--horizon", type=int, default=500, help="scripted: env steps per episode (at most 500)")
+    p.add_argument("--tasks", type=int, default=50, help="scripted: the first N variations of each split")
     p.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="ML1PickPlace fields")
     args = p.parse_args(argv)
+    if not 1 <= args.tasks <= 50 or args.horizon < 1:
+        p.error("--tasks must be 1-50 and --horizon at least 1")
     try:
         overrides = parse_sets(args.set)
         if args.native:
@@ -164,7 +183,7 @@ def main(argv=None) -> int:
             if not native.available():
                 raise ImportError("native Meta-World is not installed: run `make metaworld`")
             if args.scripted:
-                print_scripted("native", scripted_native())
+                print_scripted("native", scripted_native(args.horizon, args.tasks))
                 return 0
             rows = [(f"native, {name}", bench_native(args.native_steps, arr)) for name, arr in
                     (("array contacts (shim)", True), ("per-contact loop (metaworld)", False))]
@@ -177,7 +196,9 @@ def main(argv=None) -> int:
 
         print(f"jax {jax.__version__}, {jax.devices()[0].device_kind}, overrides {overrides}", flush=True)
         if args.scripted:
-            print_scripted("MJX", scripted_mjx(overrides))
+            res = scripted_mjx(overrides, args.horizon, args.tasks)
+            print("all splits:")
+            print_scripted("MJX", res)
             return 0
         print("| envs | env-steps/s | compile s |")
         print("|---|---|---|")
