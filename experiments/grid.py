@@ -10,8 +10,8 @@ evaluation every 5 updates (the fork's `experiment_sets/all_envs.py`) on 16 fres
 Deliberate deviations: one embedding width (16) for action, reward and state before the GRU (the fields
 `action_embed_dim`, `reward_embed_dim`, `state_embed_dim`; `embed_dim` sets all three), where the reference
 embeds no action and uses 8 (reward) and 32 (state) (a controlled run with those did no better); the latent
-embedding, the hypernetwork's input, 10 wide where the fork's experiment sets use 25 (a controlled run with 25
-came closer to the paper's Bias-HyperInit row: `results/grid_faithful/README.md`); GRU 64 as
+embedding, the hypernetwork's input, 10 wide where the fork's experiment sets use 25 (controlled runs with 25
+came closer to the paper's Bias-HyperInit, HFI and Normc rows: `results/grid_faithful/README.md`); GRU 64 as
 the config file, where the fork's experiment sets override it to 256; base sizes M (standard) and XS
 (hypernetwork, FiLM) as the paper's appendix states for Grid-World, where the experiment sets use XL
 throughout.
