@@ -442,7 +442,8 @@ def footprint(entry: Entry, cfg) -> tuple[float, float]:
     key = (entry.experiment, entry.set)
     if key not in _PER_MEMBER:
         trainer, one = runner.make_train(cfg), Members(1, (cfg.lr,))
-        _PER_MEMBER[key] = (sum(runner.memory_estimate(trainer, one)), runner.state_bytes(trainer, one))
+        need = runner.memory_estimate(trainer, one)
+        _PER_MEMBER[key] = (need.device, need.checkpoint)
     members = Members(entry.seeds, entry.lrs or (cfg.lr,), entry.inits).size
     memory, state = _PER_MEMBER[key]
     return members * memory / 2**30, members * state / 2**30

@@ -348,7 +348,7 @@ def test_checkpoints_kept_fit_the_disk_and_a_disk_without_room_for_two_refuses(t
     with pytest.raises(RunError, match="two must fit"):
         runner.checkpoints_to_keep(out, 1000)
 
-    state = runner.state_bytes(runner.make_train(TINY), rundir.Members(1, (TINY.lr,)))
+    state = runner.memory_estimate(runner.make_train(TINY), rundir.Members(1, (TINY.lr,))).checkpoint
     free["bytes"] = 3 * state
     notes = []
     run("tiny", TINY, 1, tmp_path / "run", progress=False, log_fn=notes.append)  # 6 chunks, a save after each

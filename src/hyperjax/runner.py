@@ -370,22 +370,30 @@ def checkpoints_to_keep(out: Path, checkpoint_bytes: int, most: int = KEEP_CHECK
     return int(keep)
 
 
-def memory_estimate(trainer, members: Members) -> tuple[int, int]:
-    """(state bytes, rollout bytes) of a run, for all members. The state is `trainer.init`'s (eval_shape, no
-    compute) plus two more copies of the parameters (an update's gradients and new parameters; the state is
-    donated); a rollout is num_steps x num_envs steps of about one env carry each (observation, recurrent state,
-    action, reward; not the simulator's state), counted three times (the trajectory, PPO's targets, the
-    minibatch activations). An estimate: XLA's buffers can differ."""
+class MemoryEstimate(NamedTuple):
+    """Bytes of a run, all members together."""
+
+    checkpoint: int  # the training state: what a checkpoint holds
+    state: int  # the state on the device during an update: plus two more copies of the parameters
+    rollout: int  # an update's rollout buffers
+
+    @property
+    def device(self) -> int:
+        return self.state + self.rollout
+
+
+def memory_estimate(trainer, members: Members) -> MemoryEstimate:
+    """The bytes of a run, from one `jax.eval_shape` of `trainer.init` (no compute). On the device: the state plus
+    two more copies of the parameters (an update's gradients and new parameters; the state is donated), and a
+    rollout of num_steps x num_envs steps of about one env carry each (observation, recurrent state, action,
+    reward; not the simulator's state), counted three times (the trajectory, PPO's targets, the minibatch
+    activations). An estimate: XLA's buffers can differ."""
     config = trainer.config
     one = jax.eval_shape(trainer.init, jax.random.PRNGKey(0), config.lr)
-    state = tree_bytes(one) + 2 * tree_bytes(one.params)
     per_env = tree_bytes(one.env._replace(trial_state=None)) / config.num_envs  # not the simulator's state
-    return members.size * state, int(3 * members.size * config.num_steps * config.num_envs * per_env)
-
-
-def state_bytes(trainer, members: Members) -> int:
-    """Bytes of the training state of all members: what a checkpoint holds (eval_shape, no compute)."""
-    return members.size * tree_bytes(jax.eval_shape(trainer.init, jax.random.PRNGKey(0), trainer.config.lr))
+    return MemoryEstimate(checkpoint=members.size * tree_bytes(one),
+                          state=members.size * (tree_bytes(one) + 2 * tree_bytes(one.params)),
+                          rollout=int(3 * members.size * config.num_steps * config.num_envs * per_env))
 
 
 def device_memory(devices: list) -> int:
@@ -402,19 +410,21 @@ def device_memory(devices: list) -> int:
     return total
 
 
-def check_budget(trainer, members: Members, devices: list) -> None:
-    """RunError if the run's update count overflows or its memory estimate exceeds the devices' memory."""
+def check_budget(trainer, members: Members, devices: list) -> MemoryEstimate:
+    """RunError if the run's update count overflows or its memory estimate exceeds the devices' memory; else the
+    estimate."""
     config = trainer.config
     if config.num_chunks * config.chunk_updates > MAX_UPDATES:
         raise RunError(f"frames={config.frames:.3g} makes {config.num_updates:,} updates, more than a run can "
                        f"count ({MAX_UPDATES:,}); ask for fewer frames")
-    state, rollout = memory_estimate(trainer, members)
+    need = memory_estimate(trainer, members)
     have = device_memory(devices)
-    if state + rollout > have:
-        raise RunError(f"{members.size:,} members need about {(state + rollout) / 2**30:,.1f} GiB (state "
-                       f"{state / 2**30:,.1f} GiB + rollouts {rollout / 2**30:,.1f} GiB), more than the "
+    if need.device > have:
+        raise RunError(f"{members.size:,} members need about {need.device / 2**30:,.1f} GiB (state "
+                       f"{need.state / 2**30:,.1f} GiB + rollouts {need.rollout / 2**30:,.1f} GiB), more than the "
                        f"{have / 2**30:,.1f} GiB of {len(devices)} {devices[0].platform} device(s); use fewer "
                        f"--seeds/--lrs or num_envs")
+    return need
 
 
 # --- the loop --------------------------------------------------------------------------------------
@@ -665,8 +675,7 @@ def run(experiment: str, config: Config, seeds: int, out: Path, *, lrs: list[flo
         trainer = make_train(config, members.inits)
     except ValueError as e:  # ConfigError included: a setting the trainer cannot build
         raise RunError(" ".join(str(e).split())) from None
-    check_budget(trainer, members, device_list)
-    checkpoint_bytes = state_bytes(trainer, members)
+    checkpoint_bytes = check_budget(trainer, members, device_list).checkpoint
     keep = checkpoints_to_keep(out, checkpoint_bytes)
     writer = distributed.is_writer()
     with StopSignals() as signals, rundir.Lock(out) if writer else contextlib.nullcontext():

@@ -37,11 +37,11 @@ the complete ones. Each step writes E transitions in place; no trial is ever cop
 straddle rollouts and have any length (MuJoCo terminations end episodes early), and nothing depends on
 `num_steps`: a trial is sampled only once complete.
 
-A slot keeps s_t only where it is not s_{t-1}'s successor, i.e. where an episode starts (`StoredTrials`):
-elsewhere s_t is the stored s_{t}' = next_obs of step t - 1, so a trial costs one state per transition plus
-one per episode instead of two per transition, and `TrialBuffer.records` gives back the same `TrialRecord`
-bit for bit. The reference keeps both (VariBAD's `RolloutStorageVAE`: prev_state and next_state); at its
-10,000-trial buffer the copy was about half the training state (30 Ant-Dir members: 6.2 of 15.2 GiB).
+A slot stores s_t only where it differs from the previous step's s_{t+1} (trial and episode starts,
+`StoredTrials`); elsewhere s_t is read from that step's next_obs. A trial so costs one state per transition
+plus one per episode instead of two per transition, and `TrialBuffer.records` gives back the same
+`TrialRecord` bit for bit. Deviation, in storage only: the reference keeps both (VariBAD's
+`RolloutStorageVAE`: prev_state and next_state); what that saves is in BENCHMARKS.md ("The training state").
 """
 
 from __future__ import annotations
