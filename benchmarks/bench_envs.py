@@ -61,12 +61,15 @@ def _scan_runner(step_fn, batch: int, action_dim: int, steps: int):
     return jax.jit(run, donate_argnums=donate)
 
 
-def build(mode: str, task: str, batch: int, steps: int, key, model: str = "reference"):
-    """(initial batched state, jitted runner, action_dim) for one mode."""
+def build(mode: str, task: str, batch: int, steps: int, key, model: str = "reference", **env_kwargs):
+    """(initial batched state, jitted runner, action_dim) for one mode; `env_kwargs`: the task's fields
+    (e.g. `iterations`), for the "trial" and "raw" modes."""
     if mode in ("trial", "raw"):
         from hyperjax_envs import Trial, make
 
-        env = make(task, model=model)
+        if model != "reference":  # tasks without a `model` field get their default
+            env_kwargs["model"] = model
+        env = make(task, **env_kwargs)
         keys = jax.random.split(key, batch)
         if mode == "trial":
             trial = Trial(env)
@@ -121,9 +124,9 @@ def build(mode: str, task: str, batch: int, steps: int, key, model: str = "refer
     return state, _scan_runner(step_fn, batch, env.action_size, steps)
 
 
-def bench(mode, task, batch, steps, reps, seed=0, model="reference"):
+def bench(mode, task, batch, steps, reps, seed=0, model="reference", **env_kwargs):
     key = jax.random.PRNGKey(seed)
-    state, runner = build(mode, task, batch, steps, key, model)
+    state, runner = build(mode, task, batch, steps, key, model, **env_kwargs)
     jax.block_until_ready(state)
     t0 = time.perf_counter()
     compiled = runner.lower(state, key).compile()

@@ -7,6 +7,10 @@ compiled chunks, evaluation included, after a warm-up chunk) against the raw env
 number of envs stepping the trial wrapper with random actions (`bench_envs.py`'s "trial" mode), and the ratio.
 
     python3 benchmarks/bench_members.py [--task ant_dir] [--seeds 5] [--chunks 3] [--updates-per-chunk 25]
+                                        [--cases hn standard]
+
+Each chunk's wall time is printed as it ends (the first, the warm-up, includes the chunk's evaluation at update 0
+and any first-run cost), so a call cut short by its time limit still says what a chunk costs.
 """
 
 from __future__ import annotations
@@ -34,14 +38,17 @@ def training(name: str, members: Members, chunks: int, updates_per_chunk: int) -
         state, jnp.int32(0)).compile()
     compile_s = time.perf_counter() - t0
     print(f"  {name}: {members.size} members compiled in {compile_s:.0f} s", flush=True)
-    state, m = chunk(state, 0)
-    jax.block_until_ready(m)
-    t0 = time.perf_counter()
-    for i in range(1, chunks + 1):
+    frames_per_chunk = config.chunk_updates * config.steps_per_update * members.size
+    seconds = 0.0
+    for i in range(chunks + 1):
+        t0 = time.perf_counter()
         state, m = chunk(state, i)
-    jax.block_until_ready(m)
-    seconds = time.perf_counter() - t0
-    frames = chunks * config.chunk_updates * config.steps_per_update * members.size
+        jax.block_until_ready(m)
+        dt = time.perf_counter() - t0
+        seconds += dt if i else 0.0
+        print(f"    chunk {i}{' (warm-up)' if i == 0 else ''}: {dt:.1f} s, {frames_per_chunk / dt:,.0f} env-steps/s",
+              flush=True)
+    frames = chunks * frames_per_chunk
     return {"sps": frames / seconds, "compile_s": compile_s, "envs": config.num_envs * members.size,
             "env": config.env}
 
@@ -52,13 +59,15 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--chunks", type=int, default=3)
     parser.add_argument("--updates-per-chunk", type=int, default=25)
+    parser.add_argument("--cases", nargs="+", choices=("hn", "standard"), default=["hn", "standard"])
     args = parser.parse_args()
     from bench_envs import bench  # benchmarks/ is the script's folder
 
     device = jax.devices()[0]
     print(f"jax {jax.__version__} on {device.platform}: {device.device_kind}", flush=True)
-    cases = [(f"{args.task}_bias", Members(args.seeds, (1e-4,), HN_SCHEMES), "6 HN schemes"),
-             (f"{args.task}_standard", Members(args.seeds, (1e-3,)), "standard")]
+    cases = {"hn": (f"{args.task}_bias", Members(args.seeds, (1e-4,), HN_SCHEMES), "6 HN schemes"),
+             "standard": (f"{args.task}_standard", Members(args.seeds, (1e-3,)), "standard")}
+    cases = [cases[c] for c in args.cases]
     for name, members, label in cases:
         t = training(name, members, args.chunks, args.updates_per_chunk)
         raw = bench("trial", t["env"], t["envs"], 25, reps=3)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One GPU call (carry [".whl"], with Meta-World's scene assets in .whl/mwslim/): ML10's MJX stepping at 1024 envs on
+# One GPU call (carry [".whl"], with Meta-World scenes in .whl/mwslim/ by benchmarks/metaworld_assets.py): ML10's MJX stepping at 1024 envs on
 # reach-v3, with the contact census's exclusions, without them (every candidate pair), and with the solver capped at
 # 10 / 10 (Meta-World's 50 / 50 otherwise); then two fixtures with the census (door-close, and window-open, the class
 # with the most pairs), and door-close with the hand mesh colliding (`hand_mesh_collision`; its census run is in

@@ -138,18 +138,21 @@ class Physics(NamedTuple):
 
 
 # Reference: the XML's integrator and options, except the iteration caps: 10 Newton / 10 line-search
-# iterations for cheetah, walker and ant, where the XMLs have MuJoCo's 100 / 50. Under vmap every env
-# pays for the batch's slowest solve, and in float32 MJX's solver rarely meets MuJoCo's tolerance, so it
-# runs to the cap; at 10 / 10 one env step of these three agrees with native MuJoCo at the XML's own
-# caps (tests/test_mujoco_physics.py, which states the tolerances). The humanoid keeps its XML's 50
-# iterations with a line-search cap of 50, the setting at which its agreement has been tested.
+# iterations for cheetah and walker and 6 / 6 for the ant, where the XMLs have MuJoCo's 100 / 50. Under
+# vmap the Newton loop runs until every env of the batch has converged or the cap is reached and the line
+# search always runs to its cap, so the caps bound what every physics step costs; at these caps one env
+# step agrees with native MuJoCo at the XML's own caps (tests/test_mujoco_physics.py, which states the
+# tolerances). The ant's 6 / 6 is the lowest cap measured whose teacher-forced agreement equals 10 / 10's
+# step for step (768 steps, 4 seeds; 4 / 4 loses 3% of the tight steps; BENCHMARKS.md, session 31).
+# The humanoid keeps its XML's 50 iterations with a line-search cap of 50, the setting at which its
+# agreement has been tested most.
 # brax: what brax's backend='mjx' env of the robot uses (brax's ant.py / humanoid.py override solver
 # options; half_cheetah.py / walker2d.py keep the XML's `iterations="4"`), with a line-search cap of
 # 10 for cheetah/walker (same physics).
 PHYSICS: dict[tuple[str, str], Physics] = {
     ("half_cheetah", "reference"): Physics("reference", "half_cheetah.xml", "newton", 10, 10, True, None),
     ("walker2d", "reference"): Physics("reference", "walker2d_varibad.xml", "newton", 10, 10, True, None),
-    ("ant", "reference"): Physics("reference", "ant.xml", "newton", 10, 10, True, None),
+    ("ant", "reference"): Physics("reference", "ant.xml", "newton", 6, 6, True, None),
     ("humanoid", "reference"): Physics("reference", "humanoid.xml", "newton", 50, 50, True, None),
     ("half_cheetah", "brax"): Physics("brax", "half_cheetah.xml", "newton", 4, 10, True, None),
     ("walker2d", "brax"): Physics("brax", "walker2d.xml", "newton", 4, 10, True, None),

@@ -1,0 +1,74 @@
+"""Copy the Meta-World scene files the MJX tasks load into `.whl/mwslim/metaworld/assets/` for the GPU machine.
+
+The device machine has no metaworld and reaches no registry; `benchmarks/device_setup.sh` copies `.whl/mwslim/metaworld`
+into its site folder, where `scene.scene_path` finds it (as a namespace package: assets only, no code). The whole
+assets folder (39 MB) and the wheels (33 MB) would exceed a run's 64 MiB carry, so this copies only what the
+scenes of ML1 Pick-Place and ML10's fifteen classes read: every MJCF under `sawyer_xyz/`, `objects/` and `scene/` (the
+includes), and each mesh and texture file those scenes name. Each copied scene is then loaded from the copy.
+
+    make metaworld && .venv/bin/python benchmarks/metaworld_assets.py      # after ../shared/device/wheels.sh
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+from pathlib import Path
+
+import mujoco
+
+
+def scene_names() -> list[str]:
+    from hyperjax_envs.metaworld.families import FAMILIES
+    from hyperjax_envs.metaworld.scene import SCENE
+
+    return sorted({SCENE.split("/", 1)[1], *(f.scene for f in FAMILIES.values())})
+
+
+def needed_files(assets: Path, scenes: list[str]) -> set[Path]:
+    """Relative paths under `assets` of the include MJCFs and of every mesh / texture file the scenes name."""
+    files = {p.relative_to(assets) for sub in ("sawyer_xyz", "objects", "scene") for p in (assets / sub).rglob("*.xml")}
+    for name in scenes:
+        xml = assets / "sawyer_xyz" / name
+        spec = mujoco.MjSpec.from_file(str(xml))
+        for items, folder in ((spec.meshes, spec.meshdir), (spec.textures, spec.texturedir),
+                              (spec.hfields, spec.meshdir), (spec.skins, spec.meshdir)):
+            for item in items:
+                if not getattr(item, "file", ""):
+                    continue
+                path = (xml.parent / folder / item.file).resolve()
+                files.add(path.relative_to(assets.resolve()))
+    return files
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", default=".whl/mwslim", help="folder that receives metaworld/assets/...")
+    args = p.parse_args(argv)
+    try:
+        import importlib.util
+
+        found = importlib.util.find_spec("metaworld")
+        if found is None:
+            raise ImportError
+    except ImportError:
+        print("metaworld is not installed here: run `make metaworld` first", file=sys.stderr)
+        return 2
+    assets = Path(found.submodule_search_locations[0]) / "assets"
+    scenes = scene_names()
+    files = needed_files(assets, scenes)
+    dest = Path(args.out) / "metaworld" / "assets"
+    for rel in sorted(files):
+        (dest / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(assets / rel, dest / rel)
+    for name in scenes:  # every scene must load from the copy alone
+        mujoco.MjModel.from_xml_path(str(dest / "sawyer_xyz" / name))
+    size = sum(os.path.getsize(dest / rel) for rel in files)
+    print(f"{len(files)} files ({size / 2**20:.1f} MiB) for {len(scenes)} scenes -> {dest}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
