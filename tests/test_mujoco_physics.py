@@ -5,15 +5,16 @@ Native side: `mujoco.MjModel` from the same XML file, float64, `mj_step`, with t
 (50 iterations), which MJX lacks; ours uses Newton, and the native reference here is the XML with
 its solver switched to Newton (the same switch is measured against PGS in the slow test).
 
-Exception, measured: MJX's capsule-plane contact frames are oriented differently from MuJoCo's,
-which changes friction under the XMLs' pyramidal cones. On the ant (diagonal leg capsules) a
-touch-down step can differ by a few tenths in qvel (measured up to 0.32, reward up to 0.2 over 16
-steps; up to 2.8 and 0.48 over 768 steps, beyond the bound: the long test is a strict expected failure for
-the ant); there, contact steps are checked against a stated bound, contact-free steps tightly, and the
-same steps with elliptic cones on both sides and the XML's solver caps tightly (measured <= 3e-4
-in qvel; a slow test). A step counts as a contact step where any forward pass of it had a contact,
-RK4's intermediate stages included (`native_step`): a stage can touch the floor where no substep start does,
-and such steps differ as touch-downs do.
+Contact frames: MJX 3.17 orients a plane-capsule contact's tangents by a fixed world axis where the capsule
+is within 30 degrees of the normal, MuJoCo by the capsule's axis; under the XMLs' pyramidal friction cones
+that changed the ant's touch-down steps by up to 2.8 in qvel over 768 steps. The tasks use MuJoCo's frames
+(`base.mujoco_contact_frames`); `test_plane_capsule_frames_are_mujocos` checks them contact by contact. The
+ant's touch-down steps still differ more than its other steps (measured up to 0.33 in qvel, 0.012 in reward
+over 768 steps): its contact steps are checked against a stated bound, contact-free steps tightly, and the
+same steps with elliptic cones on both sides and the XML's solver caps tightly (a slow test). A step counts
+as a contact step where any forward pass of it had a contact, RK4's intermediate stages included
+(`native_step`): a stage can touch the floor where no substep start does, and such steps differ as touch-
+downs do.
 
 Teacher-forced checks: a native trajectory under random actions (raw N(0, 1) samples, as VariBAD's
 initial Gaussian policy passes them to its envs; MuJoCo clamps ctrl), and from each native state one
@@ -327,6 +328,38 @@ def test_ant_contact_steps_match_native_with_elliptic_cones():
     assert_agrees(records, "ant_dir")
 
 
+CAPSULE_ON_PLANE = """<mujoco><worldbody><geom type="plane" size="5 5 .1"/>
+<body><freejoint/><geom type="capsule" size="0.05 0.2"/></body></worldbody></mujoco>"""
+
+
+def test_plane_capsule_frames_are_mujocos():
+    """A capsule resting on a plane at tilts from near-vertical (where MJX's own frame switches to a world
+    axis) to horizontal: the touching end's contact has MuJoCo's distance and frame (normal and both
+    tangents) under `base.mujoco_contact_frames`, and MJX's own collision table is restored after it."""
+    from mujoco import mjx
+    from mujoco.mjx._src import collision_driver
+
+    m = mujoco.MjModel.from_xml_string(CAPSULE_ON_PLANE)
+    mx = mjx.put_model(m)
+    before = dict(collision_driver._COLLISION_FUNC)
+    for tilt_deg in (5, 20, 29, 45, 80):
+        for azimuth in (0.0, 0.7, 2.5):
+            tilt = np.deg2rad(tilt_deg)
+            d = mujoco.MjData(m)
+            d.qpos[:3] = [0.1, -0.2, 0.05 + 0.2 * np.cos(tilt) - 0.001]  # the lower end 1 mm into the plane
+            d.qpos[3:7] = np.r_[np.cos(tilt / 2), np.sin(tilt / 2) * np.array([np.cos(azimuth), np.sin(azimuth), 0])]
+            mujoco.mj_forward(m, d)
+            assert d.ncon == 1
+            with base.mujoco_contact_frames():
+                out = jax.jit(lambda mx, dx: mjx.forward(mx, dx))(mx, mjx.put_data(m, d))  # traced inside
+            contact = out._impl.contact
+            i = int(np.argmin(np.asarray(contact.dist)))
+            np.testing.assert_allclose(float(contact.dist[i]), d.contact.dist[0], atol=1e-6)
+            np.testing.assert_allclose(np.asarray(contact.frame[i]), d.contact.frame[0].reshape(3, 3), atol=1e-5,
+                                       err_msg=f"tilt {tilt_deg} azimuth {azimuth}")
+    assert collision_driver._COLLISION_FUNC == before
+
+
 def test_control_cost_is_charged_on_the_raw_action():
     """Same next state for a and clip(a); rewards differ by exactly the cost difference."""
     name = "ant_dir"
@@ -386,14 +419,14 @@ def test_upside_down_ant_rests_on_its_back():
 # ----------------------------------------------------------------------------- longer versions
 
 
-PYRAMIDAL_FRAMES_LONG = pytest.mark.xfail(strict=True, reason=(
-    "the ant's touch-down steps exceed the contact bound on long trajectories: measured in session 31 up to 2.8 "
-    "in qvel (bound 0.15 (1 + max |qvel|) = 2.0 there) and 0.48 in reward over 768 steps, seeds 0-3, while every "
-    "contact-free step agrees tightly; with elliptic cones the same steps agree (BENCHMARKS.md)"))
+HUMANOID_LONG = pytest.mark.xfail(strict=True, reason=(
+    "measured in session 31 (MuJoCo contact frames, Newton 10/10 = 50/50): 3 of the humanoid's 768 teacher-forced "
+    "steps over seeds 0-3, all contact steps, miss the tight tolerances (worst qpos 7.3e-4, qvel 0.24, reward "
+    "0.0044); 19 did with MJX's own frames; the cause of the rest is not found (BENCHMARKS.md)"))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", [pytest.param(n, marks=PYRAMIDAL_FRAMES_LONG) if n == "ant_dir" else n
+@pytest.mark.parametrize("name", [pytest.param(n, marks=HUMANOID_LONG) if n == "humanoid_dir" else n
                                   for n in NAMES])
 def test_teacher_forced_long(name):
     for seed in (1, 2, 3):

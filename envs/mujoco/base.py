@@ -23,12 +23,12 @@ Models (the task field `model`)
     model's).
 
     What MJX (JAX implementation, mujoco-mjx 3.17) does not reproduce: PGS (humanoid; Newton
-    instead), and the tangent directions of its capsule-plane contact frames differ from MuJoCo's,
-    which changes friction under pyramidal cones (all four XMLs use MuJoCo's default pyramidal
-    cone). On the ant, whose legs are diagonal capsules, one env step that touches down can differ
-    from native MuJoCo by a few tenths in qvel; with elliptic cones on both sides (`cone="elliptic"`,
-    where the frame's orientation does not matter) the same steps agree to float32 precision. The
-    tests measure and bound both (tests/test_mujoco_physics.py).
+    instead), and the tangent directions of its capsule-plane contact frames where a capsule is within
+    30 degrees of the plane's normal, which changes friction under pyramidal cones (all four XMLs use
+    MuJoCo's default pyramidal cone). The tasks trace MJX with MuJoCo's frame for that pair instead
+    (`mujoco_contact_frames`, a swap in MJX's collision table while our step is traced). The ant's
+    touch-down steps still differ from native MuJoCo more than its other steps (up to 0.33 in qvel over
+    768 teacher-forced steps); the tests measure and bound them (tests/test_mujoco_physics.py).
 
 Actions
     Tasks accept any real action (the policy's unclipped Gaussian sample, as VariBAD passes it to its
@@ -82,6 +82,9 @@ from jax.interpreters import mlir
 from jaxlib.mlir import ir
 from jaxlib.mlir.dialects import stablehlo
 from mujoco import mjx
+from mujoco.mjx._src import collision_driver as _mjx_collision_driver
+from mujoco.mjx._src import collision_primitive as _mjx_primitive
+from mujoco.mjx._src.types import GeomType as _GeomType
 
 MODELS = ("reference", "brax")
 # the reference models, shipped with this package (assets/PROVENANCE.md)
@@ -138,14 +141,13 @@ class Physics(NamedTuple):
 
 
 # Reference: the XML's integrator and options, except the iteration caps: 10 Newton / 10 line-search
-# iterations for cheetah and walker and 6 / 6 for the ant, where the XMLs have MuJoCo's 100 / 50. Under
-# vmap the Newton loop runs until every env of the batch has converged or the cap is reached and the line
-# search always runs to its cap, so the caps bound what every physics step costs; at these caps one env
-# step agrees with native MuJoCo at the XML's own caps (tests/test_mujoco_physics.py, which states the
-# tolerances). The ant's 6 / 6 is the lowest cap measured whose teacher-forced agreement equals 10 / 10's
-# step for step (768 steps, 4 seeds; 4 / 4 loses 3% of the tight steps; BENCHMARKS.md, session 31).
-# The humanoid keeps its XML's 50 iterations with a line-search cap of 50, the setting at which its
-# agreement has been tested most.
+# iterations for cheetah, walker and humanoid and 6 / 6 for the ant, where the XMLs have MuJoCo's 100 / 50
+# (the humanoid's 50 iterations). Under vmap the Newton loop runs until every env of the batch has converged
+# or the cap is reached and the line search always runs to its cap, so the caps bound what every physics
+# step costs; at these caps one env step agrees with native MuJoCo at the XML's own caps
+# (tests/test_mujoco_physics.py, which states the tolerances). The ant's 6 / 6 and the humanoid's 10 / 10
+# are the lowest caps measured whose steps equal those at 10 / 10 and 50 / 50 (768 teacher-forced steps,
+# 4 seeds, to 1.2e-7; 4 / 4 and 6 / 6 respectively change steps; BENCHMARKS.md, session 31).
 # brax: what brax's backend='mjx' env of the robot uses (brax's ant.py / humanoid.py override solver
 # options; half_cheetah.py / walker2d.py keep the XML's `iterations="4"`), with a line-search cap of
 # 10 for cheetah/walker (same physics).
@@ -153,7 +155,7 @@ PHYSICS: dict[tuple[str, str], Physics] = {
     ("half_cheetah", "reference"): Physics("reference", "half_cheetah.xml", "newton", 10, 10, True, None),
     ("walker2d", "reference"): Physics("reference", "walker2d_varibad.xml", "newton", 10, 10, True, None),
     ("ant", "reference"): Physics("reference", "ant.xml", "newton", 6, 6, True, None),
-    ("humanoid", "reference"): Physics("reference", "humanoid.xml", "newton", 50, 50, True, None),
+    ("humanoid", "reference"): Physics("reference", "humanoid.xml", "newton", 10, 10, True, None),
     ("half_cheetah", "brax"): Physics("brax", "half_cheetah.xml", "newton", 4, 10, True, None),
     ("walker2d", "brax"): Physics("brax", "walker2d.xml", "newton", 4, 10, True, None),
     ("ant", "brax"): Physics("brax", "ant.xml", "newton", 1, 4, False, None),
@@ -291,10 +293,45 @@ def clip_ctrl(c: Compiled, ctrl: jax.Array) -> jax.Array:
     return jnp.clip(ctrl, c.ctrl_lo, c.ctrl_hi)
 
 
+@_mjx_primitive.collider(ncon=2)
+def _plane_capsule_mujoco(plane, cap):
+    """Plane-capsule contacts (a sphere-plane test at each end of the segment) with MuJoCo's contact frame
+    (`mjc_PlaneCapsule` + `mju_makeFrame`): first tangent = the capsule axis made orthogonal to the normal,
+    whatever its angle to the normal. MJX 3.17's `plane_capsule` switches to a fixed world axis when the
+    axis is within 30 degrees of the normal, which turns the pyramidal friction cone of a steep leg's
+    touch-down (the ant's) and changes the step by up to 2.8 in qvel (BENCHMARKS.md, session 31)."""
+    n, axis = plane.mat[:, 2], cap.mat[:, 2]
+    t = axis - n * jnp.dot(n, axis)
+    norm = jnp.linalg.norm(t)
+    t = jnp.where(norm > 1e-6, t / jnp.maximum(norm, 1e-6), jnp.array([1.0, 0.0, 0.0]))  # mju_normalize3
+    frame = jnp.stack([n, t, jnp.cross(n, t)])
+    dists, points = [], []
+    for end in (cap.pos + axis * cap.size[1], cap.pos - axis * cap.size[1]):
+        dist = jnp.dot(end - plane.pos, n) - cap.size[0]
+        dists.append(dist)
+        points.append(end - n * (cap.size[0] + 0.5 * dist))
+    return jnp.stack(dists), jnp.stack(points), jnp.stack([frame, frame])
+
+
+@contextlib.contextmanager
+def mujoco_contact_frames():
+    """While MJX is traced inside: plane-capsule contacts get MuJoCo's frames (`_plane_capsule_mujoco`).
+    MJX looks its collision functions up at trace time; the swap is undone on leaving, so other MJX users in
+    the process (brax's own envs) keep MJX's."""
+    table = _mjx_collision_driver._COLLISION_FUNC
+    key = (_GeomType.PLANE, _GeomType.CAPSULE)
+    previous = table[key]
+    table[key] = _plane_capsule_mujoco
+    try:
+        yield
+    finally:
+        table[key] = previous
+
+
 def simulate(mx: mjx.Model, data0: mjx.Data, state: MjxState, ctrl: jax.Array, frame_skip: int) -> mjx.Data:
-    """`frame_skip` MuJoCo steps from `state` under constant `ctrl` (clamped here to the ctrlrange);
-    returns the final Data."""
-    with physics_scope():
+    """`frame_skip` MuJoCo steps from `state` under constant `ctrl` (clamped here to the ctrlrange), with
+    MuJoCo's plane-capsule contact frames; returns the final Data."""
+    with physics_scope(), mujoco_contact_frames():
         ctrl = jnp.clip(ctrl, mx.actuator_ctrlrange[:, 0], mx.actuator_ctrlrange[:, 1])
         d = data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart, ctrl=ctrl)
         d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None, length=frame_skip)
