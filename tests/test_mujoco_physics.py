@@ -422,7 +422,8 @@ def test_upside_down_ant_rests_on_its_back():
 HUMANOID_LONG = pytest.mark.xfail(strict=True, reason=(
     "measured in session 31 (MuJoCo contact frames, Newton 10/10 = 50/50): 3 of the humanoid's 768 teacher-forced "
     "steps over seeds 0-3, all contact steps, miss the tight tolerances (worst qpos 7.3e-4, qvel 0.24, reward "
-    "0.0044); 19 did with MJX's own frames; the cause of the rest is not found (BENCHMARKS.md)"))
+    "0.0044); 19 did with MJX's own frames. Two of the three have a contact within 1.7e-6 of its activation "
+    "distance, below float32's resolution; the third (seed 0, step 182, qvel 0.064) is unexplained (BENCHMARKS.md)"))
 
 
 @pytest.mark.slow
