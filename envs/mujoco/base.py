@@ -299,7 +299,7 @@ def _plane_capsule_mujoco(plane, cap):
     (`mjc_PlaneCapsule` + `mju_makeFrame`): first tangent = the capsule axis made orthogonal to the normal,
     whatever its angle to the normal. MJX 3.17's `plane_capsule` switches to a fixed world axis when the
     axis is within 30 degrees of the normal, which turns the pyramidal friction cone of a steep leg's
-    touch-down (the ant's) and changes the step by up to 2.8 in qvel (BENCHMARKS.md, session 31)."""
+    touch-down (the ant's; its measured effect is in BENCHMARKS.md)."""
     n, axis = plane.mat[:, 2], cap.mat[:, 2]
     t = axis - n * jnp.dot(n, axis)
     norm = jnp.linalg.norm(t)
