@@ -47,16 +47,13 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=".whl/mwslim", help="folder that receives metaworld/assets/...")
     args = p.parse_args(argv)
-    try:
-        import importlib.util
+    from hyperjax_envs.metaworld.scene import scene_path
 
-        found = importlib.util.find_spec("metaworld")
-        if found is None:
-            raise ImportError
-    except ImportError:
-        print("metaworld is not installed here: run `make metaworld` first", file=sys.stderr)
+    try:
+        assets = Path(scene_path(""))
+    except ImportError as e:
+        print(e, file=sys.stderr)
         return 2
-    assets = Path(found.submodule_search_locations[0]) / "assets"
     scenes = scene_names()
     files = needed_files(assets, scenes)
     dest = Path(args.out) / "metaworld" / "assets"

@@ -103,8 +103,8 @@ def main(argv=None) -> int:
         print("| task | cap (iter / ls) | compile s | env-steps/s |\n|---|---|---:|---:|")
         for name in args.tasks:
             for cap in args.caps:
-                sps, first = speed(name, cap, args.batch)
-                print(f"| {name} | {cap[0]} / {cap[1]} | {first:.0f} | {sps:,.0f} |", flush=True)
+                sps, compile_s = speed(name, cap, args.batch)
+                print(f"| {name} | {cap[0]} / {cap[1]} | {compile_s:.0f} | {sps:,.0f} |", flush=True)
         return 0
     print(f"jax {jax.__version__}, {jax.devices()[0].device_kind}; {args.steps} teacher-forced steps per cap and "
           f"seed, seeds {' '.join(map(str, args.seeds))}", flush=True)

@@ -342,21 +342,22 @@ def test_plane_capsule_frames_are_mujocos():
     m = mujoco.MjModel.from_xml_string(CAPSULE_ON_PLANE)
     mx = mjx.put_model(m)
     before = dict(collision_driver._COLLISION_FUNC)
-    for tilt_deg in (5, 20, 29, 45, 80):
-        for azimuth in (0.0, 0.7, 2.5):
-            tilt = np.deg2rad(tilt_deg)
-            d = mujoco.MjData(m)
-            d.qpos[:3] = [0.1, -0.2, 0.05 + 0.2 * np.cos(tilt) - 0.001]  # the lower end 1 mm into the plane
-            d.qpos[3:7] = np.r_[np.cos(tilt / 2), np.sin(tilt / 2) * np.array([np.cos(azimuth), np.sin(azimuth), 0])]
-            mujoco.mj_forward(m, d)
-            assert d.ncon == 1
-            with base.mujoco_contact_frames():
-                out = jax.jit(lambda mx, dx: mjx.forward(mx, dx))(mx, mjx.put_data(m, d))  # traced inside
-            contact = out._impl.contact
-            i = int(np.argmin(np.asarray(contact.dist)))
-            np.testing.assert_allclose(float(contact.dist[i]), d.contact.dist[0], atol=1e-6)
-            np.testing.assert_allclose(np.asarray(contact.frame[i]), d.contact.frame[0].reshape(3, 3), atol=1e-5,
-                                       err_msg=f"tilt {tilt_deg} azimuth {azimuth}")
+    forward = jax.jit(lambda mx, dx: mjx.forward(mx, dx))
+    with base.mujoco_contact_frames():  # traced (once) inside
+        for tilt_deg in (5, 20, 29, 45, 80):
+            for azimuth in (0.0, 0.7, 2.5):
+                tilt = np.deg2rad(tilt_deg)
+                d = mujoco.MjData(m)
+                d.qpos[:3] = [0.1, -0.2, 0.05 + 0.2 * np.cos(tilt) - 0.001]  # the lower end 1 mm into the plane
+                tilt_axis = np.array([np.cos(azimuth), np.sin(azimuth), 0.0])
+                d.qpos[3:7] = np.r_[np.cos(tilt / 2), np.sin(tilt / 2) * tilt_axis]
+                mujoco.mj_forward(m, d)
+                assert d.ncon == 1
+                contact = forward(mx, mjx.put_data(m, d))._impl.contact
+                i = int(np.argmin(np.asarray(contact.dist)))
+                np.testing.assert_allclose(float(contact.dist[i]), d.contact.dist[0], atol=1e-6)
+                np.testing.assert_allclose(np.asarray(contact.frame[i]), d.contact.frame[0].reshape(3, 3),
+                                           atol=1e-5, err_msg=f"tilt {tilt_deg} azimuth {azimuth}")
     assert collision_driver._COLLISION_FUNC == before
 
 

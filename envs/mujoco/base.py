@@ -305,11 +305,8 @@ def _plane_capsule_mujoco(plane, cap):
     norm = jnp.linalg.norm(t)
     t = jnp.where(norm > 1e-6, t / jnp.maximum(norm, 1e-6), jnp.array([1.0, 0.0, 0.0]))  # mju_normalize3
     frame = jnp.stack([n, t, jnp.cross(n, t)])
-    dists, points = [], []
-    for end in (cap.pos + axis * cap.size[1], cap.pos - axis * cap.size[1]):
-        dist = jnp.dot(end - plane.pos, n) - cap.size[0]
-        dists.append(dist)
-        points.append(end - n * (cap.size[0] + 0.5 * dist))
+    ends = [_mjx_primitive._plane_sphere(n, plane.pos, cap.pos + s * axis * cap.size[1], cap.size[0]) for s in (1, -1)]
+    dists, points = zip(*ends, strict=True)
     return jnp.stack(dists), jnp.stack(points), jnp.stack([frame, frame])
 
 
