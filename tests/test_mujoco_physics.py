@@ -7,14 +7,13 @@ its solver switched to Newton (the same switch is measured against PGS in the sl
 
 Contact frames: MJX 3.17 orients a plane-capsule contact's tangents by a fixed world axis where the capsule
 is within 30 degrees of the normal, MuJoCo by the capsule's axis; under the XMLs' pyramidal friction cones
-that changed the ant's touch-down steps by up to 2.8 in qvel over 768 steps. The tasks use MuJoCo's frames
+that changes the ant's touch-down steps (BENCHMARKS.md). The tasks use MuJoCo's frames
 (`base.mujoco_contact_frames`); `test_plane_capsule_frames_are_mujocos` checks them contact by contact. The
-ant's touch-down steps still differ more than its other steps (measured up to 0.33 in qvel, 0.012 in reward
-over 768 steps): its contact steps are checked against a stated bound, contact-free steps tightly, and the
-same steps with elliptic cones on both sides and the XML's solver caps tightly (a slow test). A step counts
-as a contact step where any forward pass of it had a contact, RK4's intermediate stages included
-(`native_step`): a stage can touch the floor where no substep start does, and such steps differ as touch-
-downs do.
+ant's touch-down steps still differ more than its other steps: its contact steps are checked against a
+stated bound, contact-free steps tightly, and the same steps with elliptic cones on both sides and the XML's
+solver caps tightly (a slow test). A step counts as a contact step where any forward pass of it had a
+contact, RK4's intermediate stages included (`native_step`): a stage can touch the floor where no substep
+start does, and such steps differ as touch-downs do.
 
 Teacher-forced checks: a native trajectory under random actions (raw N(0, 1) samples, as VariBAD's
 initial Gaussian policy passes them to its envs; MuJoCo clamps ctrl), and from each native state one

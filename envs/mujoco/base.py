@@ -27,8 +27,8 @@ Models (the task field `model`)
     30 degrees of the plane's normal, which changes friction under pyramidal cones (all four XMLs use
     MuJoCo's default pyramidal cone). The tasks trace MJX with MuJoCo's frame for that pair instead
     (`mujoco_contact_frames`, a swap in MJX's collision table while our step is traced). The ant's
-    touch-down steps still differ from native MuJoCo more than its other steps (up to 0.33 in qvel over
-    768 teacher-forced steps); the tests measure and bound them (tests/test_mujoco_physics.py).
+    touch-down steps still differ from native MuJoCo more than its other steps; the tests bound them
+    (tests/test_mujoco_physics.py) and BENCHMARKS.md has the measured figures.
 
 Actions
     Tasks accept any real action (the policy's unclipped Gaussian sample, as VariBAD passes it to its
@@ -146,8 +146,8 @@ class Physics(NamedTuple):
 # or the cap is reached and the line search always runs to its cap, so the caps bound what every physics
 # step costs; at these caps one env step agrees with native MuJoCo at the XML's own caps
 # (tests/test_mujoco_physics.py, which states the tolerances). The ant's 6 / 6 and the humanoid's 10 / 10
-# are the lowest caps measured whose steps equal those at 10 / 10 and 50 / 50 (768 teacher-forced steps,
-# 4 seeds, to 1.2e-7; 4 / 4 and 6 / 6 respectively change steps; BENCHMARKS.md, session 31).
+# are the lowest caps whose teacher-forced steps equal those at 10 / 10 and 50 / 50 (BENCHMARKS.md has the
+# check, `benchmarks/solver_caps.py`).
 # brax: what brax's backend='mjx' env of the robot uses (brax's ant.py / humanoid.py override solver
 # options; half_cheetah.py / walker2d.py keep the XML's `iterations="4"`), with a line-search cap of
 # 10 for cheetah/walker (same physics).
