@@ -16,6 +16,7 @@ what a run pays; `--no-speed` skips it), and how far our step at each cap is fro
     python benchmarks/solver_caps.py --caps 10/10 6/6 4/4 --steps 192 --seeds 0 1 2 3 --no-speed   # session 31
     python3 benchmarks/solver_caps.py --tasks ant_dir humanoid_dir --caps 10/10 4/4 2/4 --batch 4096   # GPU
     python3 benchmarks/solver_caps.py --speed-only --tasks ant_dir --caps 10/10 4/4 --batch 4096   # speed alone
+    python benchmarks/solver_caps.py --mjx-frames ...   # with MJX 3.17's own plane-capsule contact frames
 
 `--speed-only` skips the native comparison (its agreement does not depend on the machine's speed) and prints
 each cap's compile time and env-steps/s.
@@ -24,6 +25,7 @@ each cap's compile time and env-steps/s.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -38,12 +40,6 @@ def parse_cap(text: str) -> tuple[int, int]:
     if not sep or not it.isdigit() or not ls.isdigit() or int(it) < 1 or int(ls) < 1:
         raise argparse.ArgumentTypeError(f"a cap is ITERATIONS/LS_ITERATIONS, e.g. 4/10; got {text!r}")
     return int(it), int(ls)
-
-
-def tight(rec: dict) -> bool:
-    (q, q_ref), (v, v_ref), (r, r_ref) = rec["qpos"], rec["qvel"], rec["reward"]
-    return bool(np.all(np.abs(q - q_ref) <= 2e-4) and np.all(np.abs(v - v_ref) <= 2e-3 + 2e-4 * np.abs(v_ref))
-                and abs(r - r_ref) <= 2e-3 * (1 + abs(r_ref)) and rec["done"][0] == rec["done"][1])
 
 
 def worst(records: list[dict], key: str) -> float:
@@ -71,8 +67,8 @@ def measure(name: str, cap: tuple[int, int], steps: int, seeds: list[int], batch
     sps = speed(name, cap, batch)[0] if batch else float("nan")
     contact = [r for r in records if r["contact"]]
     free = [r for r in records if not r["contact"]]
-    return {"records": records, "contact": len(contact), "tight": sum(map(tight, records)),
-            "tight_free": sum(map(tight, free)), "free": len(free), "sps": sps, "wall": wall,
+    return {"records": records, "contact": len(contact), "tight": sum(map(harness.tight, records)),
+            "tight_free": sum(map(harness.tight, free)), "free": len(free), "sps": sps, "wall": wall,
             **{f"{k}_{part}": worst(rs, k) for k in ("qpos", "qvel", "reward")
                for part, rs in (("contact", contact), ("free", free))}}
 
@@ -93,11 +89,17 @@ def main(argv=None) -> int:
     p.add_argument("--batch", type=int, default=16, help="envs of the speed measurement")
     p.add_argument("--no-speed", action="store_true", help="agreement only")
     p.add_argument("--speed-only", action="store_true", help="env-steps/s per cap, no native comparison")
+    p.add_argument("--mjx-frames", action="store_true",
+                   help="trace with MJX's own plane-capsule contact frames instead of MuJoCo's (the tasks' default)")
     args = p.parse_args(argv)
     if args.steps < 16 or args.steps % 16:
         p.error("--steps must be a positive multiple of 16")
     import jax
 
+    if args.mjx_frames:
+        from hyperjax_envs.mujoco import base
+
+        base.mujoco_contact_frames = contextlib.nullcontext  # `simulate` looks it up when it is traced
     if args.speed_only:
         print(f"jax {jax.__version__}, {jax.devices()[0].device_kind}; {args.batch} envs, 20 steps per call")
         print("| task | cap (iter / ls) | compile s | env-steps/s |\n|---|---|---:|---:|")
