@@ -5,15 +5,14 @@ Native side: `mujoco.MjModel` from the same XML file, float64, `mj_step`, with t
 (50 iterations), which MJX lacks; ours uses Newton, and the native reference here is the XML with
 its solver switched to Newton (the same switch is measured against PGS in the slow test).
 
-Contact frames: MJX 3.17 orients a plane-capsule contact's tangents by a fixed world axis where the capsule
-is within 30 degrees of the normal, MuJoCo by the capsule's axis; under the XMLs' pyramidal friction cones
-that changes the ant's touch-down steps (BENCHMARKS.md). The tasks use MuJoCo's frames
-(`base.mujoco_contact_frames`); `test_plane_capsule_frames_are_mujocos` checks them contact by contact. The
-ant's touch-down steps still differ more than its other steps: its contact steps are checked against a
-stated bound, contact-free steps tightly, and the same steps with elliptic cones on both sides and the XML's
-solver caps tightly (a slow test). A step counts as a contact step where any forward pass of it had a
+Contact frames and RK4: MJX 3.17 orients a plane-capsule contact's tangents by a fixed world axis where the
+capsule is within 30 degrees of the normal, MuJoCo by the capsule's axis, and its RK4 rotates free joints by the
+exponential map where MuJoCo 4 integrates the quaternion's derivative; both changed the ant's touch-down steps
+(BENCHMARKS.md). The tasks use MuJoCo's frames (`base.mujoco_contact_frames`, checked contact by contact in
+`test_plane_capsule_frames_are_mujocos`) and MuJoCo's quaternion integration (`base._rk4_step`), and every
+step is held to the tight tolerances. A step counts as a contact step where any forward pass of it had a
 contact, RK4's intermediate stages included (`native_step`): a stage can touch the floor where no substep
-start does, and such steps differ as touch-downs do.
+start does.
 
 Teacher-forced checks: a native trajectory under random actions (raw N(0, 1) samples, as VariBAD's
 initial Gaussian policy passes them to its envs; MuJoCo clamps ctrl), and from each native state one
@@ -22,9 +21,9 @@ env step of ours (MJX, float32) on the same raw action. Tolerances: qpos 2e-4 ab
 contact solve; a step that differs by a solver that stopped early (brax's 1-iteration setting)
 misses these by orders of magnitude (tests/test_mujoco_tasks.py measured up to 1.6 in qvel).
 
-Float32's floor: at a few contact states a step is discontinuous below float32's resolution: a relative 2^-24
-perturbation of qpos and qvel changes native's qvel by up to 0.24 on the humanoid, and a one-ulp perturbation
-of our float32 start changes ours by up to 0.14 (BENCHMARKS.md, `benchmarks/float32_floor.py`). A contact step
+Float32's floor: at a few contact states a step is discontinuous below float32's resolution (a relative 2^-24
+perturbation of qpos and qvel changed native's qvel by up to 0.24 on the humanoid; BENCHMARKS.md,
+`benchmarks/float32_floor.py`). A contact step
 that misses the tight tolerances passes only where either side, from its start so perturbed, reaches the other's
 step within the tight tolerances (`at_float32s_floor`): the two took branches float32 cannot tell apart. Where a
 step is continuous, such perturbations move it by about 1e-5 in qvel (measured), so the rule changes nothing
@@ -258,21 +257,16 @@ def at_float32s_floor(rec, draws=32) -> bool:
                for q, v, r, done in perturbed_ours(rec))
 
 
-def assert_agrees(records, name, contact_bound=False):
-    """Tight agreement on every step; with `contact_bound`, steps with contacts only within a stated
-    bound (the ant under pyramidal cones, module docstring). A contact step that misses the tight tolerances
-    passes where either side's step from its start perturbed at float32's resolution agrees tightly with the
-    other's (`at_float32s_floor`). Returns the worst differences and how many steps passed that way."""
+def assert_agrees(records, name):
+    """Tight agreement on every step. A contact step that misses the tight tolerances passes where either
+    side's step from its start perturbed at float32's resolution agrees tightly with the other's
+    (`at_float32s_floor`). Returns the worst differences and how many steps passed that way."""
     assert sum(r["contact"] for r in records) >= 4, "the trajectory should exercise contacts"
     worst = {"qpos": 0.0, "qvel": 0.0, "reward": 0.0, "float32_floor": 0}
     for i, rec in enumerate(records):
         (q, q_ref), (v, v_ref), (r, r_ref) = rec["qpos"], rec["qvel"], rec["reward"]
         if rec["contact"] and not tight(rec) and at_float32s_floor(rec):
             worst["float32_floor"] += 1
-        elif contact_bound and rec["contact"]:
-            assert np.abs(q - q_ref).max() < 0.05, (name, i)
-            assert np.abs(v - v_ref).max() < 0.15 * (1 + np.abs(v_ref).max()), (name, i)
-            assert abs(r - r_ref) < 0.5, (name, i)
         else:
             np.testing.assert_allclose(q, q_ref, rtol=0, atol=2e-4, err_msg=f"{name} step {i} qpos")
             np.testing.assert_allclose(v, v_ref, rtol=2e-4, atol=2e-3, err_msg=f"{name} step {i} qvel")
@@ -379,14 +373,13 @@ SLOW_COMPILES = ("ant_dir", "humanoid_dir")  # their reference models compile fo
 def test_teacher_forced_steps_match_native(name):
     # the humanoid falls slowly onto its feet (0.015 s per step): 2 calls to reach enough contact steps
     records = teacher_forced(name, 2 * B if name == "humanoid_dir" else B, seed=0)
-    assert_agrees(records, name, contact_bound=name == "ant_dir")
+    assert_agrees(records, name)
 
 
 @pytest.mark.slow
 def test_ant_contact_steps_match_native_with_elliptic_cones():
-    """The ant's contact-step differences come from the orientation of MJX's capsule-plane contact
-    frames under pyramidal friction: with elliptic cones on both sides (at the XML's 100 / 50 solver
-    caps; elliptic cones need more Newton iterations than 10) every step agrees tightly."""
+    """The ant under elliptic friction cones on both sides (at the XML's 100 / 50 solver caps; elliptic
+    cones need more Newton iterations than 10): every step agrees tightly, as under the XML's pyramidal ones."""
     records = teacher_forced("ant_dir", 2 * B, seed=0, cone="elliptic", iterations=100, ls_iterations=50)
     assert sum(r["contact"] for r in records) >= 4
     assert_agrees(records, "ant_dir")
@@ -488,7 +481,7 @@ def test_upside_down_ant_rests_on_its_back():
 @pytest.mark.parametrize("name", NAMES)
 def test_teacher_forced_long(name):
     for seed in (1, 2, 3):
-        worst = assert_agrees(teacher_forced(name, 12 * B, seed), name, contact_bound=name == "ant_dir")
+        worst = assert_agrees(teacher_forced(name, 12 * B, seed), name)
         print(name, seed, worst)
 
 

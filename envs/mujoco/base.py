@@ -325,13 +325,69 @@ def mujoco_contact_frames():
         table[key] = previous
 
 
+_RK4_A = (0.5, 0.5, 1.0)  # the classic tableau's subdiagonal
+_RK4_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+
+
+def _quat_dot(q: jax.Array, w: jax.Array) -> jax.Array:
+    """dq/dt of a unit quaternion (w, x, y, z) turning at body-frame angular velocity `w`: q (0, w) / 2."""
+    return 0.5 * jnp.array([-q[1] * w[0] - q[2] * w[1] - q[3] * w[2], q[0] * w[0] + q[2] * w[2] - q[3] * w[1],
+                            q[0] * w[1] - q[1] * w[2] + q[3] * w[0], q[0] * w[2] + q[1] * w[1] - q[2] * w[0]])
+
+
+def _advance_qpos(mx: mjx.Model, q0: jax.Array, dt, qvels, quats, weights) -> jax.Array:
+    """q0 advanced by dt of the `weights`-weighted velocities: linear coordinates (slide, hinge, free-joint
+    position) by the weighted velocity, quaternions (free and ball joints) by their weighted derivatives at
+    `quats` (the qpos each velocity belongs to), normalised."""
+    q = q0
+    v = sum(w * qv for w, qv in zip(weights, qvels, strict=True))
+    for typ, qadr, dadr in zip(mx.jnt_type.tolist(), mx.jnt_qposadr.tolist(), mx.jnt_dofadr.tolist(), strict=True):
+        if typ in (mujoco.mjtJoint.mjJNT_HINGE.value, mujoco.mjtJoint.mjJNT_SLIDE.value):
+            q = q.at[qadr].add(dt * v[dadr])
+            continue
+        if typ == mujoco.mjtJoint.mjJNT_FREE.value:
+            q = q.at[qadr:qadr + 3].add(dt * v[dadr:dadr + 3])
+            qadr, dadr = qadr + 3, dadr + 3
+        rate = sum(w * _quat_dot(qs[qadr:qadr + 4], qv[dadr:dadr + 3])
+                   for w, qs, qv in zip(weights, quats, qvels, strict=True))
+        quat = q0[qadr:qadr + 4] + dt * rate
+        q = q.at[qadr:qadr + 4].set(quat / jnp.linalg.norm(quat))
+    return q
+
+
+def _rk4_step(mx: mjx.Model, d: mjx.Data) -> mjx.Data:
+    """One RK4 physics step as MuJoCo 4 integrates it: MJX's forward passes, with each joint quaternion
+    integrated by the RK4 tableau on its derivative q (0, w) / 2 and normalised (MJX 3.17's `rungekutta4`
+    rotates by the exponential map of the weighted angular velocities instead, which differs from native by up
+    to 3.7e-6 in qvel per substep at a touch-down and, through the contact's stiffness, by 0.12 over an env
+    step; `benchmarks/rk4_orientation.py`, BENCHMARKS.md). Models without activations only."""
+    if mx.na:
+        raise NotImplementedError("_rk4_step: models with activations")
+    h = mx.opt.timestep
+    d = mjx.forward(mx, d)
+    q0, v0 = d.qpos, d.qvel
+    quats, qvels, qaccs = [q0], [v0], [d.qacc]
+    for a in _RK4_A:
+        q = _advance_qpos(mx, q0, a * h, qvels[-1:], quats[-1:], (1.0,))
+        d = mjx.forward(mx, d.replace(qpos=q, qvel=v0 + a * h * qaccs[-1]))
+        quats.append(q)
+        qvels.append(d.qvel)
+        qaccs.append(d.qacc)
+    qpos = _advance_qpos(mx, q0, h, qvels, quats, _RK4_B)
+    qvel = v0 + h * sum(b * acc for b, acc in zip(_RK4_B, qaccs, strict=True))
+    return d.replace(qpos=qpos, qvel=qvel, qacc_warmstart=d.qacc, time=d.time + h)
+
+
 def simulate(mx: mjx.Model, data0: mjx.Data, state: MjxState, ctrl: jax.Array, frame_skip: int) -> mjx.Data:
     """`frame_skip` MuJoCo steps from `state` under constant `ctrl` (clamped here to the ctrlrange), with
-    MuJoCo's plane-capsule contact frames; returns the final Data."""
+    MuJoCo's plane-capsule contact frames and, for RK4 models, MuJoCo's quaternion integration (`_rk4_step`);
+    returns the final Data."""
+    rk4 = int(mx.opt.integrator) == int(mujoco.mjtIntegrator.mjINT_RK4)
+    step = functools.partial(_rk4_step if rk4 else mjx.step, mx)
     with physics_scope(), mujoco_contact_frames():
         ctrl = jnp.clip(ctrl, mx.actuator_ctrlrange[:, 0], mx.actuator_ctrlrange[:, 1])
         d = data0.replace(qpos=state.qpos, qvel=state.qvel, qacc_warmstart=state.qacc_warmstart, ctrl=ctrl)
-        d, _ = jax.lax.scan(lambda d, _: (mjx.step(mx, d), None), d, None, length=frame_skip)
+        d, _ = jax.lax.scan(lambda d, _: (step(d), None), d, None, length=frame_skip)
     return d
 
 
