@@ -25,10 +25,12 @@ Models (the task field `model`)
     What MJX (JAX implementation, mujoco-mjx 3.17) does not reproduce: PGS (humanoid; Newton
     instead), and the tangent directions of its capsule-plane contact frames where a capsule is within
     30 degrees of the plane's normal, which changes friction under pyramidal cones (all four XMLs use
-    MuJoCo's default pyramidal cone). The tasks trace MJX with MuJoCo's frame for that pair instead
-    (`mujoco_contact_frames`, a swap in MJX's collision table while our step is traced). The ant's
-    touch-down steps still differ from native MuJoCo more than its other steps; the tests bound them
-    (tests/test_mujoco_physics.py) and BENCHMARKS.md has the measured figures.
+    MuJoCo's default pyramidal cone), and MuJoCo 4's RK4 integration of joint quaternions (MJX rotates
+    by the exponential map of the weighted angular velocities). The tasks trace MJX with MuJoCo's frame
+    for that pair (`mujoco_contact_frames`, a swap in MJX's collision table while our step is traced)
+    and step RK4 models with `_rk4_step` (MJX's forward passes, MuJoCo's quaternion integration). With
+    both, every step of the teacher-forced checks in tests/test_mujoco_physics.py agrees with native
+    MuJoCo within their tight tolerances; BENCHMARKS.md has the measured figures.
 
 Actions
     Tasks accept any real action (the policy's unclipped Gaussian sample, as VariBAD passes it to its
@@ -357,10 +359,10 @@ def _advance_qpos(mx: mjx.Model, q0: jax.Array, dt, qvels, quats, weights) -> ja
 
 def _rk4_step(mx: mjx.Model, d: mjx.Data) -> mjx.Data:
     """One RK4 physics step as MuJoCo 4 integrates it: MJX's forward passes, with each joint quaternion
-    integrated by the RK4 tableau on its derivative q (0, w) / 2 and normalised (MJX 3.17's `rungekutta4`
-    rotates by the exponential map of the weighted angular velocities instead, which differs from native by up
-    to 3.7e-6 in qvel per substep at a touch-down and, through the contact's stiffness, by 0.12 over an env
-    step; `benchmarks/rk4_orientation.py`, BENCHMARKS.md). Models without activations only."""
+    integrated by the RK4 tableau on its derivative q (0, w) / 2 and normalised. MJX 3.17's `rungekutta4`
+    rotates by the exponential map of the weighted angular velocities instead, which the ant's stiff
+    touch-downs amplify into visible differences from native (`benchmarks/rk4_orientation.py`; figures in
+    BENCHMARKS.md). Models without activations only."""
     if mx.na:
         raise NotImplementedError("_rk4_step: models with activations")
     h = mx.opt.timestep
