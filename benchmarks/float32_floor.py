@@ -64,10 +64,7 @@ def main(argv=None) -> int:
             cells = [max(distances(runs[eps], rec, 1)) for eps in runs]
             cells.append(min(distances(runs[harness.FLOAT32], rec, 0)))  # the perturbed native step nearest ours
             branch = sum(harness.tight(rec, ref) for ref in runs[harness.FLOAT32])
-            native = tuple(rec[k][1] for k in ("qpos", "qvel", "reward", "done"))
-            ours_branch = sum(tight(dict(rec, qpos=(q, native[0]), qvel=(v, native[1]), reward=(r, native[2]),
-                                         done=(done, native[3])))
-                              for q, v, r, done in harness.perturbed_ours(rec, seed=i))
+            ours_branch = sum(tight(harness.with_ours(rec, step)) for step in harness.perturbed_ours(rec, seed=i))
             print(f"| {seed} | {i} | {'yes' if rec['contact'] else 'no'} | {'yes' if i not in misses else 'no'} | "
                   f"{ours[0]:.2g} / {ours[1]:.2g} | " + " | ".join(f"{q:.2g} / {r:.2g}" for q, r in cells) +
                   f" | {branch} of {args.draws} | {ours_branch} of {harness.B} |",

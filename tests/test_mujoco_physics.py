@@ -201,14 +201,44 @@ def teacher_forced(name, n_steps, seed, solver="newton", **env_kwargs):
     return records
 
 
+FIELDS = ("qpos", "qvel", "reward", "done")  # a record's quantities, each an (ours, native) pair
+# The tight tolerances on |ours - native|, from native's value; done must be equal.
+TIGHT = {
+    "qpos": lambda native: 2e-4,
+    "qvel": lambda native: 2e-3 + 2e-4 * np.abs(native),
+    "reward": lambda native: 2e-3 * (1 + np.abs(native)),
+}
+
+
+def misses(rec, ref=None) -> list[str]:
+    """How our step misses the tight tolerances (`TIGHT`) of native's (or of `ref`, a native (qpos, qvel,
+    reward, done) in its place): one line per quantity missed, naming its worst entry, the difference and the
+    tolerance there, and how many entries miss; empty where the step is tight. A NaN difference misses."""
+    native = dict(zip(FIELDS, ref, strict=True)) if ref is not None else {k: rec[k][1] for k in FIELDS}
+    out = []
+    for k, tolerance in TIGHT.items():
+        n = np.atleast_1d(np.asarray(native[k], np.float64))
+        diff = np.abs(np.atleast_1d(rec[k][0]) - n)
+        tol = np.broadcast_to(tolerance(n), diff.shape)
+        bad = np.flatnonzero(~(diff <= tol))
+        if bad.size:
+            j = bad[np.argmax(diff[bad] - tol[bad])]
+            entry = f"[{j}] ({bad.size} of {diff.size} miss)" if diff.size > 1 else ""
+            out.append(f"{k}{entry}: |ours - native| {diff[j]:.3g} > {tol[j]:.3g}")
+    if rec["done"][0] != native["done"]:
+        out.append(f"done: ours {rec['done'][0]}, native {native['done']}")
+    return out
+
+
 def tight(rec, ref=None) -> bool:
-    """Whether our step is within the tight tolerances of native's (or of `ref`, a native (qpos, qvel,
-    reward, done) in its place)."""
-    (q, q_ref), (v, v_ref), (r, r_ref), (done, done_ref) = rec["qpos"], rec["qvel"], rec["reward"], rec["done"]
-    if ref is not None:
-        q_ref, v_ref, r_ref, done_ref = ref
-    return bool(np.all(np.abs(q - q_ref) <= 2e-4) and np.all(np.abs(v - v_ref) <= 2e-3 + 2e-4 * np.abs(v_ref))
-                and abs(r - r_ref) <= 2e-3 * (1 + abs(r_ref)) and done == done_ref)
+    """Whether our step is within the tight tolerances of native's (or of `ref`, as in `misses`)."""
+    return not misses(rec, ref)
+
+
+def with_ours(rec, step):
+    """The record with our side replaced by `step`, one of our (qpos, qvel, reward, done): that step against
+    native's."""
+    return dict(rec, **{k: (ours, rec[k][1]) for k, ours in zip(FIELDS, step, strict=True)})
 
 
 def perturbed_native(rec, eps, draws, seed=0):
@@ -249,29 +279,25 @@ def at_float32s_floor(rec, draws=32) -> bool:
     of `draws` native steps from the start perturbed relatively by 2^-24 agrees tightly with ours, or one of B
     of ours from the start perturbed by one float32 ulp agrees tightly with native's. Where a step jumps under
     such a perturbation, float32 cannot tell its branches apart."""
-    native = rec["qpos"][1], rec["qvel"][1], rec["reward"][1], rec["done"][1]
     if any(tight(rec, ref) for ref in perturbed_native(rec, FLOAT32, draws)):
         return True
-    return any(tight(dict(rec, qpos=(q, native[0]), qvel=(v, native[1]), reward=(r, native[2]),
-                          done=(done, native[3])))
-               for q, v, r, done in perturbed_ours(rec))
+    return any(tight(with_ours(rec, step)) for step in perturbed_ours(rec))
 
 
 def assert_agrees(records, name):
     """Tight agreement on every step. A contact step that misses the tight tolerances passes where either
     side's step from its start perturbed at float32's resolution agrees tightly with the other's
-    (`at_float32s_floor`). Returns the worst differences and how many steps passed that way."""
+    (`at_float32s_floor`). Fails naming the step and how it misses (`misses`); returns the worst differences and
+    how many steps passed at float32's floor."""
     assert sum(r["contact"] for r in records) >= 4, "the trajectory should exercise contacts"
     worst = {"qpos": 0.0, "qvel": 0.0, "reward": 0.0, "float32_floor": 0}
     for i, rec in enumerate(records):
-        (q, q_ref), (v, v_ref), (r, r_ref) = rec["qpos"], rec["qvel"], rec["reward"]
-        if rec["contact"] and not tight(rec) and at_float32s_floor(rec):
+        missed = misses(rec)
+        if missed and rec["contact"] and at_float32s_floor(rec):
             worst["float32_floor"] += 1
         else:
-            np.testing.assert_allclose(q, q_ref, rtol=0, atol=2e-4, err_msg=f"{name} step {i} qpos")
-            np.testing.assert_allclose(v, v_ref, rtol=2e-4, atol=2e-3, err_msg=f"{name} step {i} qvel")
-            assert abs(r - r_ref) <= 2e-3 * (1 + abs(r_ref)), (name, i, r, r_ref)
-            assert rec["done"][0] == rec["done"][1], (name, i)
+            where = "a contact step not at float32's floor" if rec["contact"] else "no contact"
+            assert not missed, f"{name} step {i} ({where}): " + "; ".join(missed)
         for k in ("qpos", "qvel", "reward"):
             o, ref = rec[k]
             worst[k] = max(worst[k], float(np.max(np.abs(np.asarray(o) - np.asarray(ref)))))
