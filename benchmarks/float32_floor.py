@@ -45,7 +45,6 @@ def main(argv=None) -> int:
 
     import test_mujoco_physics as harness
 
-    tight = harness.tight
 
     print(f"{args.task}, seeds {args.seeds}, {args.steps} steps each; native spread over {args.draws} draws")
     print("| seed | step | contact | tight | ours - native: qvel / reward | native rerun | native spread at 2^-24 | "
@@ -54,9 +53,9 @@ def main(argv=None) -> int:
     print("|---|---:|---|---|---|---|---|---|---|---|---|")
     for seed in args.seeds:
         records = harness.teacher_forced(args.task, args.steps, seed)
-        misses = [i for i, r in enumerate(records) if not tight(r)]
-        controls = [i for i, r in enumerate(records) if tight(r) and r["contact"]][:: 16][: max(len(misses), 3)]
-        for i in sorted(misses + controls):
+        missed = [i for i, r in enumerate(records) if not harness.tight(r)]
+        controls = [i for i, r in enumerate(records) if harness.tight(r) and r["contact"]][:: 16][: max(len(missed), 3)]
+        for i in sorted(missed + controls):
             rec = records[i]
             ours = (float(np.max(np.abs(rec["qvel"][0] - rec["qvel"][1]))), abs(rec["reward"][0] - rec["reward"][1]))
             runs = {eps: harness.perturbed_native(rec, eps, args.draws if eps else 1, seed=i)
@@ -64,8 +63,9 @@ def main(argv=None) -> int:
             cells = [max(distances(runs[eps], rec, 1)) for eps in runs]
             cells.append(min(distances(runs[harness.FLOAT32], rec, 0)))  # the perturbed native step nearest ours
             branch = sum(harness.tight(rec, ref) for ref in runs[harness.FLOAT32])
-            ours_branch = sum(tight(harness.with_ours(rec, step)) for step in harness.perturbed_ours(rec, seed=i))
-            print(f"| {seed} | {i} | {'yes' if rec['contact'] else 'no'} | {'yes' if i not in misses else 'no'} | "
+            ours_branch = sum(harness.tight(harness.with_ours(rec, step))
+                              for step in harness.perturbed_ours(rec, seed=i))
+            print(f"| {seed} | {i} | {'yes' if rec['contact'] else 'no'} | {'yes' if i not in missed else 'no'} | "
                   f"{ours[0]:.2g} / {ours[1]:.2g} | " + " | ".join(f"{q:.2g} / {r:.2g}" for q, r in cells) +
                   f" | {branch} of {args.draws} | {ours_branch} of {harness.B} |",
                   flush=True)
