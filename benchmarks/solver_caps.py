@@ -17,6 +17,7 @@ what a run pays; `--no-speed` skips it), and how far our step at each cap is fro
     python3 benchmarks/solver_caps.py --tasks ant_dir humanoid_dir --caps 10/10 4/4 2/4 --batch 4096   # GPU
     python3 benchmarks/solver_caps.py --speed-only --tasks ant_dir --caps 10/10 4/4 --batch 4096   # speed alone
     python benchmarks/solver_caps.py --mjx-frames ...   # with MJX 3.17's own plane-capsule contact frames
+    python benchmarks/solver_caps.py --mjx-rk4 ...      # RK4 models stepped by MJX 3.17's own rungekutta4
 
 `--speed-only` skips the native comparison (its agreement does not depend on the machine's speed) and prints
 each cap's compile time and env-steps/s.
@@ -91,6 +92,9 @@ def main(argv=None) -> int:
     p.add_argument("--speed-only", action="store_true", help="env-steps/s per cap, no native comparison")
     p.add_argument("--mjx-frames", action="store_true",
                    help="trace with MJX's own plane-capsule contact frames instead of MuJoCo's (the tasks' default)")
+    p.add_argument("--mjx-rk4", action="store_true",
+                   help="step RK4 models with MJX's own rungekutta4 (mjx.step) instead of the tasks' `_rk4_step`, "
+                        "which integrates joint quaternions as MuJoCo does")
     args = p.parse_args(argv)
     if args.steps < 16 or args.steps % 16:
         p.error("--steps must be a positive multiple of 16")
@@ -100,8 +104,13 @@ def main(argv=None) -> int:
         from hyperjax_envs.mujoco import base
 
         base.mujoco_contact_frames = contextlib.nullcontext  # `simulate` looks it up when it is traced
+    if args.mjx_rk4:
+        from hyperjax_envs.mujoco import base
+
+        base._rk4_step = base.mjx.step  # likewise
     if args.speed_only:
-        print(f"jax {jax.__version__}, {jax.devices()[0].device_kind}; {args.batch} envs, 20 steps per call")
+        rk4 = "MJX's rungekutta4" if args.mjx_rk4 else "MuJoCo's quaternion RK4"
+        print(f"jax {jax.__version__}, {jax.devices()[0].device_kind}; {args.batch} envs, 20 steps per call; {rk4}")
         print("| task | cap (iter / ls) | compile s | env-steps/s |\n|---|---|---:|---:|")
         for name in args.tasks:
             for cap in args.caps:
