@@ -52,12 +52,16 @@ report: install
 	$(BIN)/hyperjax report $(RUNS) --out $(REPORT)
 
 # the suite CI runs (within its time budget on 2 cores); test-all adds the `slow` ones (learning runs, long
-# physics checks, the reference MuJoCo models' compile-heavy cases)
+# physics checks, the reference MuJoCo models' compile-heavy cases). The suite is compile-bound and XLA compiles
+# on one thread: TEST_WORKERS processes (pytest-xdist) take whole test files, so a file's module fixtures and
+# compiled steps are built once; TEST_WORKERS=0 runs it in this process.
+TEST_WORKERS ?= 2
+TEST_ARGS := $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile)
 test: install
-	$(BIN)/python -m pytest -q -m "not slow" --durations=15
+	$(BIN)/python -m pytest -q -m "not slow" --durations=15 $(TEST_ARGS)
 
 test-all: install
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q $(TEST_ARGS)
 
 # The analysis notebook on a run directory (trained first if missing: grid_bias, one seed, 4e6 frames: 7-12 min on 2 cores)
 NOTEBOOK_RUN ?= runs/grid_bias

@@ -2,7 +2,7 @@ import os
 
 import pytest
 
-# Tests run on CPU, single-threaded XLA per test process keeps timings predictable on 2 cores.
+# Tests run on CPU.
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 # Most tests are compile-bound on a 2-core CPU: XLA's optimisation passes are off for the suite and, through the
 # environment, for the CLI subprocesses it starts. An unoptimised program computes the same function (its float32
