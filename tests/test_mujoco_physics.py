@@ -9,8 +9,9 @@ Contact frames and RK4: MJX 3.17 orients a plane-capsule contact's tangents by a
 capsule is within 30 degrees of the normal, MuJoCo by the capsule's axis, and its RK4 rotates free joints by the
 exponential map where MuJoCo 4 integrates the quaternion's derivative; both changed the ant's touch-down steps
 (BENCHMARKS.md). The tasks use MuJoCo's frames (`base.mujoco_contact_frames`, checked contact by contact in
-`test_plane_capsule_frames_are_mujocos`) and MuJoCo's quaternion integration (`base._rk4_step`), and every
-step is held to the tight tolerances. A step counts as a contact step where any forward pass of it had a
+`test_plane_capsule_frames_are_mujocos`) and MuJoCo's quaternion integration (`base._rk4_step`, checked on free,
+ball and hinge joints in `test_rk4_integrates_free_and_ball_joint_quaternions_as_mujoco`), and every step is held
+to the tight tolerances. A step counts as a contact step where any forward pass of it had a
 contact, RK4's intermediate stages included (`native_step`): a stage can touch the floor where no substep
 start does.
 
@@ -409,6 +410,39 @@ def test_ant_contact_steps_match_native_with_elliptic_cones():
     records = teacher_forced("ant_dir", 2 * B, seed=0, cone="elliptic", iterations=100, ls_iterations=50)
     assert sum(r["contact"] for r in records) >= 4
     assert_agrees(records, "ant_dir")
+
+
+FREE_BALL_HINGE = """<mujoco><option integrator="RK4" timestep="0.01"/><worldbody>
+<body pos="0 0 1"><freejoint/><geom type="box" size="0.1 0.2 0.3"/>
+  <body pos="0 0 -0.3"><joint type="ball" damping="0.01"/><geom type="capsule" fromto="0 0 0 0.2 0.1 -0.4" size="0.05"/>
+    <body pos="0.2 0.1 -0.4"><joint axis="1 1 0"/><geom type="capsule" fromto="0 0 0 0 0.3 0" size="0.04"/></body>
+  </body></body></worldbody></mujoco>"""
+
+
+def test_rk4_integrates_free_and_ball_joint_quaternions_as_mujoco():
+    """A free body carrying a ball-jointed and a hinged link, spinning fast, no contacts: from each native state
+    of a trajectory, one `base._rk4_step` (float32) equals native mj_step's qpos to float32's resolution, while
+    MJX's own RK4 (`mjx.step`, the exponential map) is farther off than that on some step, so the check tells
+    the two schemes apart."""
+    from mujoco import mjx
+
+    m = mujoco.MjModel.from_xml_string(FREE_BALL_HINGE)
+    mx = mjx.put_model(m)
+    d0 = mjx.make_data(mx)
+    ours = jax.jit(lambda q, v: base._rk4_step(mx, d0.replace(qpos=q, qvel=v)))
+    mjxs = jax.jit(lambda q, v: mjx.step(mx, d0.replace(qpos=q, qvel=v)))
+    d = mujoco.MjData(m)
+    d.qvel[:] = 8 * np.random.default_rng(0).normal(size=m.nv)
+    worst_mjx = 0.0
+    for t in range(20):
+        start = jnp.asarray(d.qpos, jnp.float32), jnp.asarray(d.qvel, jnp.float32)
+        mujoco.mj_step(m, d)
+        assert d.ncon == 0
+        step = ours(*start)
+        np.testing.assert_allclose(np.asarray(step.qpos), d.qpos, rtol=0, atol=1e-6, err_msg=f"step {t}")
+        np.testing.assert_allclose(np.asarray(step.qvel), d.qvel, rtol=1e-6, atol=2e-5, err_msg=f"step {t}")
+        worst_mjx = max(worst_mjx, float(np.max(np.abs(np.asarray(mjxs(*start).qpos) - d.qpos))))
+    assert worst_mjx > 1e-5
 
 
 CAPSULE_ON_PLANE = """<mujoco><worldbody><geom type="plane" size="5 5 .1"/>
