@@ -1,18 +1,18 @@
 #!/usr/bin/env bash
-# The device measurements still open (issues 34, 37, 38), as four bounded calls of at most 600 s each, printed to $OUT.
+# The device measurements still open (issues 34, 37, 38), as three bounded calls of at most 600 s each, printed to $OUT.
 # Run on the device machine with carry [".whl"] (wheels: ../shared/device/wheels.sh; Meta-World scenes into
 # .whl/mwslim/: .venv/bin/python benchmarks/metaworld_assets.py):
-#   bash benchmarks/gpu_session.sh 1   raw stepping, reference and brax models side by side, of cheetah, walker and ant
-#                                      at 1024, 4096 and 16384 envs                                     -> bench_raw.txt
-#   bash benchmarks/gpu_session.sh 2   the same for the humanoid                                        -> bench_humanoid.txt
-#   bash benchmarks/gpu_session.sh 3   the ant (6 / 6) and the humanoid (10 / 10) at 4096 envs, with the tasks' RK4
+#   bash benchmarks/gpu_session.sh 1   the humanoid's raw stepping, reference and brax models side by side, at 4096
+#                                      and 16384 envs (session 33 reached 1024 for both, 16384 for the reference)
+#                                                                                                      -> bench_humanoid.txt
+#   bash benchmarks/gpu_session.sh 2   the ant (6 / 6) and the humanoid (10 / 10) at 4096 envs, with the tasks' RK4
 #                                      (MuJoCo's quaternion integration) and with MJX's rungekutta4    -> rk4.txt
-#   bash benchmarks/gpu_session.sh 4   ML1 Pick-Place's raw MJX stepping at 16384 envs                 -> bench_metaworld.txt
+#   bash benchmarks/gpu_session.sh 3   ML1 Pick-Place's raw MJX stepping at 16384 envs                 -> bench_metaworld.txt
 #                                      the 30-member Ant-Dir program and its raw env row (6 / 6 caps)  -> members.txt
-# Each timeout is sized from session 32's H100 calls (BENCHMARKS.md): brax's models compile in 8-18 s, the reference
-# models in 13-42 s (cheetah, walker, ant) and ~90 s (humanoid), pick-place in ~70 s, the 30-member program in 159 s.
-# Rows print as they finish, so a call cut by its timeout keeps the rows before the cut (calls 1 and 2 run until
-# 585 s after the script started, setup included).
+# Each timeout is sized from sessions 32 (H100) and 33 (H200): brax's models compile in 10-18 s, the reference
+# humanoid in 73-99 s, the reference ant in 39-56 s, pick-place in ~70 s, the 30-member program in 159 s.
+# Rows print as they finish, so a call cut by its timeout keeps the rows before the cut (call 1 runs until 585 s
+# after the script started, setup included).
 # (training runs go through benchmarks/campaign.py PLAN instead)
 set -u
 source benchmarks/device_setup.sh > "$OUT/setup.log" 2>&1 || { cat "$OUT/setup.log"; exit 1; }
@@ -20,22 +20,18 @@ nvidia-smi --query-gpu=name,memory.total --format=csv | tee "$OUT/gpu.txt"
 quiet() { grep -v -i "warp"; }
 case "${1:-1}" in
   1)
-    timeout $((585 - SECONDS)) python3 benchmarks/bench_envs.py --modes raw --model reference,brax \
-      --tasks cheetah_dir walker_params ant_dir --batch 1024 4096 16384 --steps 50 --reps 2 2>&1 | quiet \
-      | tee "$OUT/bench_raw.txt" ;;
-  2)
     timeout $((585 - SECONDS)) python3 benchmarks/bench_envs.py --modes raw --model reference,brax --tasks humanoid_dir \
-      --batch 1024 4096 16384 --steps 50 --reps 2 2>&1 | quiet | tee "$OUT/bench_humanoid.txt" ;;
-  3)
+      --batch 4096 16384 --steps 50 --reps 2 2>&1 | quiet | tee "$OUT/bench_humanoid.txt" ;;
+  2)
     for flag in "" --mjx-rk4; do
       timeout 130 python3 benchmarks/solver_caps.py --speed-only $flag --tasks ant_dir --caps 6/6 --batch 4096 2>&1 \
         | quiet | tee -a "$OUT/rk4.txt"
       timeout 150 python3 benchmarks/solver_caps.py --speed-only $flag --tasks humanoid_dir --caps 10/10 --batch 4096 \
         2>&1 | quiet | tee -a "$OUT/rk4.txt"
     done ;;
-  4)
+  3)
     timeout 250 python3 benchmarks/bench_metaworld.py --envs 16384 2>&1 | quiet | tee "$OUT/bench_metaworld.txt"
     timeout 300 python3 benchmarks/bench_members.py --cases hn --chunks 2 --updates-per-chunk 5 2>&1 | quiet \
       | tee "$OUT/members.txt" ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh 1|2|3|4" >&2; exit 2 ;;
+  *) echo "usage: bash benchmarks/gpu_session.sh 1|2|3" >&2; exit 2 ;;
 esac
