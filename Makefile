@@ -52,9 +52,9 @@ report: install
 	$(BIN)/hyperjax report $(RUNS) --out $(REPORT)
 
 # the suite CI runs (within its time budget on 2 cores); test-all adds the `slow` ones (learning runs, long
-# physics checks, the reference MuJoCo models' compile-heavy cases). The suite is compile-bound and XLA compiles
-# on one thread: TEST_WORKERS processes (pytest-xdist) take whole test files, so a file's module fixtures and
-# compiled steps are built once; TEST_WORKERS=0 runs it in this process.
+# physics checks, the reference MuJoCo models' compile-heavy cases). TEST_WORKERS processes (pytest-xdist) take
+# whole test files, so a file's module fixtures and compiled steps are built once per file; TEST_WORKERS=0 runs
+# the suite in this process.
 TEST_WORKERS ?= 2
 TEST_ARGS := $(if $(filter-out 0,$(TEST_WORKERS)),-n $(TEST_WORKERS) --dist loadfile)
 test: install

@@ -45,7 +45,6 @@ def main(argv=None) -> int:
 
     import test_mujoco_physics as harness
 
-
     print(f"{args.task}, seeds {args.seeds}, {args.steps} steps each; native spread over {args.draws} draws")
     print("| seed | step | contact | tight | ours - native: qvel / reward | native rerun | native spread at 2^-24 | "
           "at 1e-6 | nearest perturbed native (2^-24) - ours | perturbed native steps tight to ours | "
@@ -53,8 +52,9 @@ def main(argv=None) -> int:
     print("|---|---:|---|---|---|---|---|---|---|---|---|")
     for seed in args.seeds:
         records = harness.teacher_forced(args.task, args.steps, seed)
-        missed = [i for i, r in enumerate(records) if not harness.tight(r)]
-        controls = [i for i, r in enumerate(records) if harness.tight(r) and r["contact"]][:: 16][: max(len(missed), 3)]
+        tight = [harness.tight(r) for r in records]
+        missed = [i for i, ok in enumerate(tight) if not ok]
+        controls = [i for i, ok in enumerate(tight) if ok and records[i]["contact"]][:: 16][: max(len(missed), 3)]
         for i in sorted(missed + controls):
             rec = records[i]
             ours = (float(np.max(np.abs(rec["qvel"][0] - rec["qvel"][1]))), abs(rec["reward"][0] - rec["reward"][1]))

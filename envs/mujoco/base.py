@@ -86,6 +86,7 @@ from jaxlib.mlir.dialects import stablehlo
 from mujoco import mjx
 from mujoco.mjx._src import collision_driver as _mjx_collision_driver
 from mujoco.mjx._src import collision_primitive as _mjx_primitive
+from mujoco.mjx._src import math as _mjx_math
 from mujoco.mjx._src.types import GeomType as _GeomType
 
 MODELS = ("reference", "brax")
@@ -333,8 +334,7 @@ _RK4_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 def _quat_dot(q: jax.Array, w: jax.Array) -> jax.Array:
     """dq/dt of a unit quaternion (w, x, y, z) turning at body-frame angular velocity `w`: q (0, w) / 2."""
-    return 0.5 * jnp.array([-q[1] * w[0] - q[2] * w[1] - q[3] * w[2], q[0] * w[0] + q[2] * w[2] - q[3] * w[1],
-                            q[0] * w[1] - q[1] * w[2] + q[3] * w[0], q[0] * w[2] + q[1] * w[1] - q[2] * w[0]])
+    return 0.5 * _mjx_math.quat_mul_axis(q, w)
 
 
 def _advance_qpos(mx: mjx.Model, q0: jax.Array, dt, qvels, quats, weights) -> jax.Array:
