@@ -1,6 +1,7 @@
 """Run a plan of trainings across the GPU machine's 10-minute calls, continuing cut runs from /tmp.
 
-    python benchmarks/campaign.py PLAN [--out DIR] [--deadline-seconds S] [--dry-run [--device-gib G] [--disk-gib G]]
+    python benchmarks/campaign.py PLAN [--out DIR] [--deadline-seconds S] [--parallel N]
+                                       [--dry-run [--device-gib G] [--disk-gib G]]
     python benchmarks/campaign.py collect TAR [--results DIR]
 
 A plan (`benchmarks/plans/*.json`) is a JSON object: `results` (the folder its finished runs are collected
@@ -11,7 +12,9 @@ every entry's own) and `notes` (free text). An entry is
 
 One call trains the plan's unfinished entries in order, each as a subprocess
 `python -m hyperjax.cli run EXPERIMENT --out STATE/NAME ...` (`--resume` when STATE/NAME holds a checkpoint),
-where STATE is `/tmp/hyperjax_campaign/<plan file stem>` (kept while the machine stays warm). An entry is
+where STATE is `/tmp/hyperjax_campaign/<plan file stem>` (kept while the machine stays warm). With `--parallel N`,
+N runs share the GPU (a program of few members leaves most of it idle), each limited to 90% / N of its memory, and
+the next entry starts as one ends. An entry is
 finished when `<results>/<name>/summary.json` (in the checkout) or `STATE/<name>/summary.json` exists; it is
 skipped as failed when the campaign log of either place records it failed (exit 2: refused, 3: every member
 diverged, any other non-zero code: a crash) or when it was twice killed in a call in which it finished no
@@ -57,7 +60,9 @@ import signal
 import subprocess
 import sys
 import tarfile
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -270,13 +275,14 @@ class Campaign:
     """One call of a plan: run entries until the deadline, then pack."""
 
     def __init__(self, plan: Plan, *, deadline: float, save_seconds: float, min_start_seconds: float,
-                 grace_seconds: float, poll_seconds: float = 0.5):
-        self.plan, self.deadline = plan, deadline
+                 grace_seconds: float, parallel: int = 1, poll_seconds: float = 0.5):
+        self.plan, self.deadline, self.parallel = plan, deadline, parallel
         self.save_seconds, self.min_start_seconds = save_seconds, min_start_seconds
         self.grace_seconds, self.poll_seconds = grace_seconds, poll_seconds
         self.call = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")
         plan.state.mkdir(parents=True, exist_ok=True)
         self.log_path = plan.state / LOG
+        self.lock = threading.Lock()  # runs of a parallel call log from their own threads
 
     def events(self) -> list[dict]:
         return read_log(self.plan.results / LOG) + read_log(self.log_path)
@@ -284,20 +290,26 @@ class Campaign:
     def log(self, entry: Entry, event: str, **fields) -> None:
         record = {"time": datetime.now(UTC).isoformat(timespec="seconds"), "call": self.call,
                   "entry": entry.name, "experiment": entry.experiment, "event": event, **fields}
-        with open(self.log_path, "a") as f:
-            f.write(json.dumps(record) + "\n")
-        print(f"campaign: {entry.name}: {event} " + " ".join(f"{k}={v}" for k, v in fields.items()), flush=True)
+        with self.lock:
+            with open(self.log_path, "a") as f:
+                f.write(json.dumps(record) + "\n")
+            print(f"campaign: {entry.name}: {event} " + " ".join(f"{k}={v}" for k, v in fields.items()),
+                  flush=True)
 
     def run_all(self) -> None:
-        for entry in self.plan.entries:
-            if status(self.plan, entry, self.events()) != "todo":
-                continue
-            left = self.deadline - time.time()
-            if left < self.min_start_seconds:
-                print(f"campaign: {left:.0f} s left, less than --min-start-seconds; {entry.name} and later "
-                      f"entries wait for the next call", flush=True)
-                return
-            self.run_one(entry)
+        """Run the unfinished entries in plan order, `parallel` at a time (each start waits for a free slot)."""
+        todo = [e for e in self.plan.entries if status(self.plan, e, self.events()) == "todo"]
+        with ThreadPoolExecutor(max_workers=self.parallel) as pool:
+            for future in [pool.submit(self.start_if_time, e) for e in todo]:
+                future.result()  # a crash of the runner itself (not of a run) surfaces here
+
+    def start_if_time(self, entry: Entry) -> None:
+        left = self.deadline - time.time()
+        if left < self.min_start_seconds:
+            print(f"campaign: {left:.0f} s left, less than --min-start-seconds; {entry.name} waits for the next "
+                  f"call", flush=True)
+            return
+        self.run_one(entry)
 
     def run_one(self, entry: Entry) -> None:
         run_dir = self.plan.state / entry.name
@@ -312,7 +324,7 @@ class Campaign:
             out.write(f"# campaign call {self.call}: {' '.join(args[1:])}\n")
             out.flush()
             proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                    cwd=ROOT)
+                                    cwd=ROOT, env=self.run_env())
             rc, how = self.watch(proc, run_dir, started=t0, first_chunk=checkpoint_chunk(run_dir) if resume else 0)
         frames = frames_done(run_dir)
         chunks_this_call = sum(int(r["frames"]) > start_frames for r in metrics_rows(run_dir))
@@ -331,6 +343,15 @@ class Campaign:
             note = {2: "refused or stopped (see run.log)", 3: "training failed: every member diverged"}.get(
                 rc, "crashed (see run.log)")
             self.log(entry, "failed", **common, note=note)
+
+    def run_env(self) -> dict[str, str]:
+        """A run's environment: with runs side by side on one GPU, each may take 90% / parallel of its memory
+        (JAX's default, 75% for the first process, would leave the others none); a fraction set by the caller
+        stands."""
+        env = dict(os.environ)
+        if self.parallel > 1:
+            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{0.9 / self.parallel:.3f}")
+        return env
 
     def watch(self, proc: subprocess.Popen, run_dir: Path, *, started: float, first_chunk: int) -> tuple[int, str]:
         """Wait for the run, sending SIGINT when the next chunk would not fit; (exit code, 'exited'|'killed').
@@ -581,6 +602,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--save-seconds", type=float, default=30.0, help="allowance for the checkpoint after SIGINT")
         p.add_argument("--min-start-seconds", type=float, default=90.0,
                        help="start or resume no entry with less than this left (it compiles first)")
+        p.add_argument("--parallel", type=int, default=1,
+                       help="runs side by side (default 1); the next entry starts when a slot frees, each run may "
+                            "take 90%% / N of the GPU's memory")
         p.add_argument("--grace-seconds", type=float, default=15.0,
                        help="a run still alive this long after the deadline is killed")
         p.add_argument("--state", type=Path, default=None,
@@ -595,6 +619,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="dry run: the disk two checkpoints of every entry must fit (default 64: the device "
                             "machine's; 0: no check)")
         a = p.parse_args(argv)
+        if a.parallel < 1:
+            raise UsageError(f"--parallel must be 1 or more, got {a.parallel}")
         plan = load_plan(a.plan, a.state)
         if a.dry_run:
             return dry_run(plan, a.deadline_seconds - (started - a.since), a.min_start_seconds, a.device_gib,
@@ -607,7 +633,8 @@ def main(argv: list[str] | None = None) -> int:
         if carried.is_dir() and not cache.exists():
             shutil.copytree(carried, cache)
         campaign = Campaign(plan, deadline=a.since + a.deadline_seconds, save_seconds=a.save_seconds,
-                            min_start_seconds=a.min_start_seconds, grace_seconds=a.grace_seconds)
+                            min_start_seconds=a.min_start_seconds, grace_seconds=a.grace_seconds,
+                            parallel=a.parallel)
         try:
             campaign.run_all()
         finally:

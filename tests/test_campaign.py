@@ -135,6 +135,31 @@ def test_failed_entry_is_logged_and_skipped(tmp_path, monkeypatch):
     assert len(events) == 2
 
 
+def test_parallel_runs_side_by_side_and_start_as_slots_free(tmp_path, monkeypatch):
+    monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)
+    plan = tmp_path / "p.json"  # three entries the CLI refuses (frames below one update): quick, no compile
+    plan.write_text(json.dumps({"results": str(tmp_path / "r"), "entries": [
+        {"name": n, "experiment": "grid_rl2", "frames": 10, "seeds": 1} for n in ("a", "b", "c")]}))
+    assert campaign.main([str(plan), "--state", str(tmp_path / "s"), "--min-start-seconds", "0", "--parallel", "2",
+                          "--out", str(tmp_path / "o")]) == 0
+    _, events, manifest = _events(tmp_path / "o" / "campaign.tar.gz")
+    order = [(e["entry"], e["event"]) for e in events]
+    assert order[:2] == [("a", "started"), ("b", "started")]  # both slots taken before either run ends
+    assert order.index(("c", "started")) > min(order.index(("a", "failed")), order.index(("b", "failed")))
+    assert sorted(order) == sorted((n, ev) for n in "abc" for ev in ("started", "failed"))
+    assert {r["status"] for r in manifest["runs"].values()} == {"failed"}
+
+    loaded = campaign.load_plan(plan, tmp_path / "s")
+    make = lambda n: campaign.Campaign(loaded, deadline=0, save_seconds=0, min_start_seconds=0, grace_seconds=0,
+                                       parallel=n)
+    assert "XLA_PYTHON_CLIENT_MEM_FRACTION" not in make(1).run_env()
+    assert make(3).run_env()["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.300"
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.2")  # the caller's own setting stands
+    assert make(3).run_env()["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.2"
+    assert campaign.main([str(plan), "--parallel", "0", "--out", str(tmp_path / "o")]) == 2
+
+
 @pytest.mark.parametrize("plan, message", [
     ("[1, 2]", "must be a JSON object"),
     ('{"results": "r"}', "'entries' must be a non-empty list"),
