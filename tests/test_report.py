@@ -237,13 +237,21 @@ def test_the_size_studys_claim_is_judged_at_each_base_size(tmp_path):
     for name, per_seed in (("size_cheetah_dir_standard_XS", [900.0, 950.0, 920.0]),
                            ("size_cheetah_dir_bias_XS", [1500.0, 1480.0, 1530.0]),
                            ("size_cheetah_dir_standard_M", [2000.0, 2050.0, 2010.0]),
-                           ("size_cheetah_dir_bias_M", [1200.0, 1250.0, 1190.0])):
+                           ("size_cheetah_dir_bias_M", [1200.0, 1250.0, 1190.0]),
+                           ("size_cheetah_dir_bias_XL", [2300.0, 2250.0, 2350.0]),
+                           ("size_cheetah_dir_standard_XXL", [2400.0, 2500.0, 2450.0])):
         fake_run(tmp_path / "runs", name, per_seed, experiments.get(name).to_dict())
     report(tmp_path / "runs", tmp_path / "out")
-    rows = [line for line in (tmp_path / "out" / "claims.md").read_text().splitlines() if line.startswith("| 3 |")]
-    assert len(rows) == 2
+    lines = (tmp_path / "out" / "claims.md").read_text().splitlines()
+    rows = [line for line in lines if line.startswith("| 3 |")]
+    assert len(rows) == 2  # equal base size: only XS and M have both architectures
     assert "Cheetah-Dir, base M" in rows[0] and rows[0].endswith("| **no** |")
     assert "Cheetah-Dir, base XS" in rows[1] and rows[1].endswith("| yes |")
+    # equal total parameters: the XL hypernetwork against the XXL standard policy (2300 vs 2450: a < b, p = 0.011)
+    (equal,) = [line for line in lines if line.startswith("| 4 |")]
+    assert equal.startswith("| 4 | (2) HN Bias-HyperInit matches or beats Standard | Cheetah-Dir, HN at XL against "
+                            "Standard at XXL | 2300 ± 29 (3) | 2450 ± 29 (3) |")
+    assert equal.endswith("| **no** |")
 
 
 def test_ml10_runs_make_table2s_ml10_column_and_its_claims(tmp_path):

@@ -17,8 +17,9 @@ The claims (SPEC section 5; Beck et al. 2022, sections 5-6), in every environmen
   hypernetwork with HFI beats the standard policy (ML10's VariBAD rows: both hypernetworks at about twice the
   standard policy's success); (5) under RL2, Bias-HyperInit beats the standard policy (ML10: about twice).
 * The base-size study (table 3 here: the size study's runs, one comparison per environment and base size):
-  a hypernetwork with Bias-HyperInit matches or beats the standard architecture at equal base size. (Its
-  second statement, at equal total parameters once large enough, is read off `scaling.png`, not tested.)
+  a hypernetwork with Bias-HyperInit matches or beats the standard architecture at equal base size; and (table 4
+  here) at equal total parameters once large enough, read as the XL hypernetwork matching or beating the XXL
+  standard policy, whose parameter count the paper chose to equal the XL hypernetwork's.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ class Claim:
     a: str  # method names as in report.METHOD_NAMES
     relation: str  # ">" (beats) or ">=" (matches or beats)
     b: str
-    table: int  # 1: evaluation return, 2: meta-test success, 3: the size study's evaluation return
+    table: int  # 1: evaluation return, 2: meta-test success, 3 / 4: the size study's evaluation return at equal
+    # base size / at equal total parameters
 
 
 CLAIMS = (
@@ -53,6 +55,7 @@ CLAIMS = (
     Claim("4", "hfi", ">", "standard", 2),
     Claim("5", "rl2_bias", ">", "rl2_standard", 2),
     Claim("1", "bias", ">=", "standard", 3),
+    Claim("2", "bias", ">=", "standard", 4),
 )
 
 
@@ -108,7 +111,8 @@ def markdown(results: list[Verdict], method_names: dict[str, str], env_names: di
                      f"{v.p:.3g} | {held} |")
     return "\n".join(lines) + (
         "\n\nWelch's t-test, one-sided, over the seeds that did not diverge (table 1: evaluation return; table 2: "
-        "meta-test success; table 3: the size study, evaluation return at each base size). 'beats': held when "
+        "meta-test success; table 3: the size study, evaluation return at each base size; table 4: the size study "
+        "at equal total parameters, HN Bias-HyperInit at base XL against Standard at XXL). 'beats': held when "
         "the test of a > b gives p < 0.05. 'matches or beats': held unless the test of a < b gives p < 0.05 (p "
         "is that test's). Claim (1) of table 1, naive initialisation "
         "makes hypernetworks fail, is read as Bias-HyperInit beating naive Kaiming and naive Normc.\n")

@@ -88,6 +88,10 @@ class Run:
         return _fmt(*mean_se(per_seed), bold) + (f" ({n - alive}/{n} diverged)" if alive < n else "")
 
 
+# the size study's pair at (about) equal total parameters: the XXL standard policy has as many as the XL hypernetwork
+EQUAL_PARAMETERS = (("bias", "XL"), ("standard", "XXL"))
+
+
 def split_name(experiment: str) -> tuple[str, str] | None:
     """'cheetah_dir_film_bias' -> ('cheetah_dir', 'film_bias'); a size-study name
     'size_walker_bias_XL_h16' -> ('walker', 'bias_h16') (its base size is in its config); None if no known
@@ -474,9 +478,11 @@ def report(root: Path, out: Path) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     md, methods, envs, cells = table1(runs)
     (out / "table1.md").write_text("# Table 1: ours beside the paper\n\n" + md)
-    sizes = {(r.method, f"{ENV_TITLES[r.env]}, base {r.config.get('base_size')}"): r.per_seed for r in runs
-             if str(r.summary.get("experiment", "")).startswith("size_")}
-    write_claims(out, {1: {key: r.per_seed for key, r in cells.items()}, 2: success, 3: sizes})
+    size_runs = [r for r in runs if str(r.summary.get("experiment", "")).startswith("size_")]
+    sizes = {(r.method, f"{ENV_TITLES[r.env]}, base {r.config.get('base_size')}"): r.per_seed for r in size_runs}
+    equal_params = {(r.method, f"{ENV_TITLES[r.env]}, HN at XL against Standard at XXL"): r.per_seed
+                    for r in size_runs if (r.method, r.config.get("base_size")) in EQUAL_PARAMETERS}
+    write_claims(out, {1: {key: r.per_seed for key, r in cells.items()}, 2: success, 3: sizes, 4: equal_params})
     rows = [[c.strip() for c in line.strip("|").split("|")] for line in md.split("\n\n")[0].splitlines()]
     plot_table([rows[0]] + rows[2:], out / "table1.png")
     plot_curves(list(cells.values()), envs, out / "curves.png")
