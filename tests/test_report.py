@@ -110,6 +110,21 @@ def test_report_writes_table_beside_paper(tmp_path):
     assert (tmp_path / "out" / "table1.png").stat().st_size > 0
 
 
+def test_a_one_scheme_run_is_reported_as_its_scheme(tmp_path):
+    """`hyperjax run grid_bias --inits kaiming` names its members seed_<i> (no scheme prefix): the report takes the
+    method from the run's one scheme, not from the experiment's name."""
+    fake_run(tmp_path / "runs", "grid_bias", [30.0, 31.0, 29.5], {"architecture": "hypernetwork", "init": "kaiming"},
+             folder="grid_hn_kaiming", summary={"inits": ["kaiming"]})
+    fake_run(tmp_path / "runs", "grid_film_bias", [20.0, 21.0, 22.0], {"architecture": "film", "init": "normc"},
+             folder="grid_film_normc", summary={"inits": ["normc"]})
+    assert {(r.method, r.config["init"]) for r in load_runs(tmp_path / "runs")} == {("kaiming", "kaiming"),
+                                                                                     ("film_normc", "normc")}
+    md = report(tmp_path / "runs", tmp_path / "out").read_text()
+    table = md.split("\n\n")[1]
+    assert "| HN Kaiming | **30.2 ± 0.4** | 32.1 ± 1.2 |" in table and "| FiLM Normc | 21.0 ± 0.6 |" in table
+    assert "Bias-HyperInit" not in table
+
+
 def test_report_names_diverged_seeds_and_never_bolds_them(tmp_path):
     nan = float("nan")
     fake_run(tmp_path / "runs", "grid_bias", [30.0, 31.0, nan])

@@ -199,7 +199,8 @@ def _train(args, config) -> int:
         result = f"return {summary['return_mean']:.2f} ± {summary['return_se']:.2f}{lr_note}"
     else:
         result = "no return: no member finished a trial"
-    print(f"{args.experiment}: {result} over {summary['seeds']} seed(s) after {summary['frames']:,} frames; "
+    scheme = f" ({summary['inits'][0]})" if len(summary.get("inits") or []) == 1 else ""  # one --inits scheme
+    print(f"{args.experiment}{scheme}: {result} over {summary['seeds']} seed(s) after {summary['frames']:,} frames; "
           f"{summary['env_steps_per_second']:,.0f} env-steps/s, compile {summary['compile_seconds']:.1f} s, "
           f"wall {summary['wall_seconds']:.0f} s -> {out}/")
     return EXIT_OK

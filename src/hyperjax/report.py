@@ -147,10 +147,11 @@ def load_run(d: Path) -> list[Run]:
         for lr in lrs:
             cell = "_".join(([init] if init else []) + ([f"lr{lr:g}"] if len(lrs) > 1 else []))  # Members.cell_name
             mine = [i for i, label in enumerate(labels) if label.startswith(f"{cell}_seed_" if cell else "seed_")]
-            method = parts[1] if init is None else {"film": f"film_{init}", "standard": f"standard_{init}"}.get(
-                config.get("architecture"), init)
+            scheme = init or (inits[0] if inits else None)  # a one-scheme run's members are seed_<i> alone
+            method = parts[1] if scheme is None else {"film": f"film_{scheme}", "standard": f"standard_{scheme}"}.get(
+                config.get("architecture"), scheme)
             rate = lr if lr is not None else config.get("lr")
-            runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=init or config.get("init"),
+            runs.append(Run(d, f"{parts[0]}_{method}", parts[0], method, dict(config, init=scheme or config.get("init"),
                             lr=rate), summary, frames, returns[:, mine],
                             np.asarray([per_member[labels[i]] for i in mine]), per_seed(success, mine),
                             per_seed(on_train, mine), rate))
