@@ -40,8 +40,10 @@ a different finished run there: that run is refused, and the exit code is 1) and
 not yet hold to `<results>/campaign_log.jsonl`. Unfinished runs are listed, not written.
 
 `--dry-run` checks every entry against the experiment registry, prints its device memory estimate and checkpoint
-size (as `hyperjax run` reckons them; naming an entry that would not fit `--device-gib` of device memory or two
-of whose checkpoints would not fit `--disk-gib` of disk) and the commands the next call would run.
+size (as `hyperjax run` reckons them; naming an entry that would not fit `--device-gib` of device memory, or its
+share under `--parallel`, or two of whose checkpoints would not fit `--disk-gib` of disk, and with `--parallel N`
+each N consecutive entries whose checkpoints would not fit the disk together) and the commands the next call
+would run.
 
 Exit codes: 0 done, 1 some run refused by `collect`, 2 a bad plan, tar or argument (one line on stderr).
 """
@@ -471,15 +473,20 @@ def footprint(entry: Entry, cfg) -> tuple[float, float]:
 
 
 def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, device_gib: float = 0.0,
-            disk_gib: float = 0.0) -> int:
+            disk_gib: float = 0.0, parallel: int = 1) -> int:
     """Print what the next call would do; check every entry's experiment and overrides (2 if one is invalid), and
-    with `device_gib` / `disk_gib` say where a run would not fit the device's memory or two of its checkpoints
-    the disk (`hyperjax run` refuses such a run before compiling: the call goes on to the next entry)."""
+    with `device_gib` / `disk_gib` say where a run would not fit the device's memory (its 90% / `parallel` share
+    when runs go side by side) or two of its checkpoints the disk (`hyperjax run` refuses such a run before
+    compiling: the call goes on to the next entry). With `parallel` > 1, also name each `parallel` consecutive
+    unfinished entries whose checkpoints, two each, would not fit the disk together: each run checks the disk
+    for itself alone when it starts."""
     from hyperjax import experiments
     from hyperjax.config import ConfigError, apply_overrides
 
     events = read_log(plan.results / LOG) + read_log(plan.state / LOG)
     invalid, todo = 0, []
+    memory_share = device_gib * 0.9 / parallel if parallel > 1 else device_gib
+    checkpoints = []  # (name, one checkpoint's GiB) of the unfinished entries, in order
     for entry in plan.entries:
         try:
             cfg = apply_overrides(experiments.get(entry.experiment), [*entry.set, f"frames={entry.frames}"])
@@ -490,7 +497,7 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
         if device_gib or disk_gib:
             memory, checkpoint = footprint(entry, cfg)
             over = [f"{what} {need:,.1f} GiB > {have:,.1f}" for what, need, have in
-                    (("device memory", memory, device_gib), ("two checkpoints", 2 * checkpoint, disk_gib)) if have
+                    (("device memory", memory, memory_share), ("two checkpoints", 2 * checkpoint, disk_gib)) if have
                     and need > have]
             print(f"{entry.name}: device memory about {memory:,.1f} GiB, a checkpoint up to {checkpoint:,.1f} GiB"
                   + (f"; does not fit: {', '.join(over)}" if over else ""))
@@ -499,6 +506,8 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
         if st != "todo":
             print(f"{entry.name}: {st}")
             continue
+        if device_gib or disk_gib:
+            checkpoints.append((entry.name, checkpoint))
         done = frames_done(run_dir) if has_checkpoint(run_dir) and same_run(run_dir, entry) else 0
         rows = metrics_rows(run_dir)
         rate = (int(rows[-1]["frames"]) / float(rows[-1]["train_seconds"])
@@ -507,6 +516,12 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
             f"start: {cfg.total_frames:,} frames x {entry.seeds} seed(s), {cfg.num_chunks} chunks"
         print(f"{entry.name}: {what}; python -m hyperjax.cli {' '.join(entry.cli_args(run_dir, bool(done)))}")
         todo.append((entry, cfg.total_frames - done, rate))
+    for i in range(max(len(checkpoints) - parallel + 1, 0) if parallel > 1 and disk_gib else 0):
+        group = checkpoints[i:i + parallel]
+        need = sum(2 * c for _, c in group)
+        if need > disk_gib:
+            print(f"side by side, {', '.join(n for n, _ in group)} would need {need:,.1f} GiB of disk for two "
+                  f"checkpoints each > {disk_gib:,.1f}")
     if todo:
         entry, frames_left, rate = todo[0]
         est = (f"about {min(frames_left, int(rate * (deadline_seconds - min_start_seconds))):,} frames of "
@@ -624,7 +639,7 @@ def main(argv: list[str] | None = None) -> int:
         plan = load_plan(a.plan, a.state)
         if a.dry_run:
             return dry_run(plan, a.deadline_seconds - (started - a.since), a.min_start_seconds, a.device_gib,
-                           a.disk_gib)
+                           a.disk_gib, a.parallel)
         out = a.out or (Path(os.environ["OUT"]) if os.environ.get("OUT") else None)
         if out is None:
             raise UsageError("no output folder: pass --out DIR or set $OUT")

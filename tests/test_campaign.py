@@ -216,6 +216,29 @@ def test_dry_run_says_which_entries_fit_the_device_machine(capsys):
         f"does not fit: two checkpoints {2 * checkpoint:,.1f} GiB > {checkpoint:,.1f}" in out, out
 
 
+def test_dry_run_of_a_parallel_call_checks_memory_shares_and_the_disk_together(capsys):
+    """Under --parallel N each run gets 90% / N of the device's memory, and N runs side by side write their
+    checkpoints to one disk, where each run checked the disk for itself alone."""
+    from hyperjax import experiments
+    from hyperjax.config import apply_overrides
+
+    path = ROOT / "benchmarks" / "plans" / "table1_short.json"
+    plan = campaign.load_plan(path)
+    hn, standard = (next(e for e in plan.entries if e.name == n) for n in ("ant_dir_hn", "ant_dir_standard"))
+    (m_hn, c_hn), (_, c_std) = (campaign.footprint(e, apply_overrides(experiments.get(e.experiment), list(e.set)))
+                                for e in (hn, standard))
+    disk = 2 * c_hn + c_std  # each fits alone, the two side by side do not
+    device = 2 * m_hn / 0.9 * 0.99  # the HN program fits the whole device, not its half
+    assert campaign.main([str(path), "--dry-run", "--parallel", "2", "--disk-gib", f"{disk:.3f}", "--device-gib",
+                          f"{device:.3f}"]) == 0
+    out = capsys.readouterr().out
+    assert f"ant_dir_hn: device memory about {m_hn:,.1f} GiB, a checkpoint up to {c_hn:,.1f} GiB; does not fit: " \
+        f"device memory {m_hn:,.1f} GiB > {device * 0.9 / 2:,.1f}\n" in out, out
+    assert f"side by side, ant_dir_hn, ant_dir_standard would need {2 * (c_hn + c_std):,.1f} GiB of disk" in out
+    assert campaign.main([str(path), "--dry-run", "--disk-gib", f"{disk:.3f}"]) == 0  # one at a time: no such line
+    assert "side by side" not in capsys.readouterr().out
+
+
 def test_collect_rejects_a_foreign_tar(tmp_path):
     bad = tmp_path / "x.tar.gz"
     with tarfile.open(bad, "w:gz") as tar:
