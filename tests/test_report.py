@@ -204,6 +204,20 @@ def test_report_skips_a_bad_run_with_one_warning_and_reports_the_rest(tmp_path, 
     assert "grid_kaiming" in warnings[1] and "metrics.csv is unreadable" in warnings[1]
 
 
+def test_report_goes_beside_its_runs_by_default(tmp_path, capsys):
+    """Without --out the report is written to RUNS/report, so reports of two folders never overwrite each other
+    (and a second report of the same folder reads the same runs)."""
+    from hyperjax.cli import main
+
+    for folder in ("a", "b"):
+        fake_run(tmp_path / folder, "grid_bias", [36.9, 36.7, 36.8] if folder == "a" else [30.0, 31.0, 29.5])
+        assert main(["report", str(tmp_path / folder)]) == 0
+    assert "36.8" in (tmp_path / "a" / "report" / "table1.md").read_text()
+    assert "30.2" in (tmp_path / "b" / "report" / "table1.md").read_text()
+    assert main(["report", str(tmp_path / "a")]) == 0
+    assert f"wrote {tmp_path / 'a' / 'report' / 'table1.md'}" in capsys.readouterr().out
+
+
 def test_report_of_runs_outside_table_1_says_so_with_exit_2(tmp_path, capsys):
     from hyperjax.cli import main
 

@@ -128,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
     ren.add_argument("--seed", type=int, default=0)
     rep = sub.add_parser("report", help="tables and figures of finished runs beside the paper's")
     rep.add_argument("runs", nargs="?", type=Path, default=Path("runs"), help="folder of run directories")
-    rep.add_argument("--out", type=Path, default=Path("results/report"))
+    rep.add_argument("--out", type=Path, default=None, help="where the tables and figures go (default: RUNS/report)")
     return parser
 
 
@@ -157,6 +157,7 @@ def _experiment(args) -> str:
 def _report(args) -> int:
     from hyperjax.report import ReportError, report
 
+    args.out = args.out or args.runs / "report"  # beside the runs it reports: two folders' reports never collide
     try:
         path = report(args.runs, args.out)
     except ReportError as e:

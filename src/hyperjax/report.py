@@ -1,6 +1,6 @@
 """Turn finished runs into the paper's tables and figures, ours beside the paper's.
 
-    hyperjax report [RUNS_DIR] [--out results/report]
+    hyperjax report [RUNS_DIR] [--out DIR]   (default DIR: RUNS_DIR/report)
 
 reads every run directory under RUNS_DIR (a folder with `summary.json`, `metrics.csv` and
 `config.json`), names each by experiment (`<env>_<method>`), and writes
