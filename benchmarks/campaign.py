@@ -80,6 +80,11 @@ EXIT_INTERRUPTED = 130
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
+def memory_fraction(parallel: int) -> float:
+    """The share of the GPU's memory each of `parallel` runs side by side may take (1 for one run alone)."""
+    return 0.9 / parallel if parallel > 1 else 1.0
+
+
 class UsageError(ValueError):
     """A bad plan, tar or argument: one line for the user, exit 2."""
 
@@ -352,7 +357,7 @@ class Campaign:
         stands."""
         env = dict(os.environ)
         if self.parallel > 1:
-            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{0.9 / self.parallel:.3f}")
+            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{memory_fraction(self.parallel):.3f}")
         return env
 
     def watch(self, proc: subprocess.Popen, run_dir: Path, *, started: float, first_chunk: int) -> tuple[int, str]:
@@ -485,7 +490,7 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
 
     events = read_log(plan.results / LOG) + read_log(plan.state / LOG)
     invalid, todo = 0, []
-    memory_share = device_gib * 0.9 / parallel if parallel > 1 else device_gib
+    memory_share = device_gib * memory_fraction(parallel)
     checkpoints = []  # (name, one checkpoint's GiB) of the unfinished entries, in order
     for entry in plan.entries:
         try:
@@ -516,7 +521,7 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
             f"start: {cfg.total_frames:,} frames x {entry.seeds} seed(s), {cfg.num_chunks} chunks"
         print(f"{entry.name}: {what}; python -m hyperjax.cli {' '.join(entry.cli_args(run_dir, bool(done)))}")
         todo.append((entry, cfg.total_frames - done, rate))
-    for i in range(max(len(checkpoints) - parallel + 1, 0) if parallel > 1 and disk_gib else 0):
+    for i in range(len(checkpoints) - parallel + 1 if parallel > 1 and disk_gib else 0):
         group = checkpoints[i:i + parallel]
         need = sum(2 * c for _, c in group)
         if need > disk_gib:
