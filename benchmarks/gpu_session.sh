@@ -9,8 +9,8 @@
 #                                      (MuJoCo's quaternion integration) and with MJX's rungekutta4    -> rk4.txt
 #   bash benchmarks/gpu_session.sh 3   ML1 Pick-Place's raw MJX stepping at 16384 envs                 -> bench_metaworld.txt
 #                                      the 30-member Ant-Dir program and its raw env row (6 / 6 caps)  -> members.txt
-#   bash benchmarks/gpu_session.sh 4   Cheetah-Dir's 5-member Standard and 30-member HN programs alone, against their
-#                                      rates side by side in session 34 (26.5-26.9k, 138-148k)      -> members_cheetah.txt
+#   bash benchmarks/gpu_session.sh 4   Cheetah-Dir's 5-member Standard and 30-member HN programs alone, to set against
+#                                      their rates side by side (BENCHMARKS.md, session 34)        -> members_cheetah.txt
 # Each timeout is sized from sessions 32 (H100) and 33 (H200): brax's models compile in 10-18 s, the reference
 # humanoid in 73-99 s, the reference ant in 39-56 s, pick-place in ~70 s, the 30-member program in 159 s.
 # Rows print as they finish, so a call cut by its timeout keeps the rows before the cut (call 1 runs until 585 s
