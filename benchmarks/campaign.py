@@ -18,7 +18,8 @@ the next entry starts as one ends. An entry is
 finished when `<results>/<name>/summary.json` (in the checkout) or `STATE/<name>/summary.json` exists; it is
 skipped as failed when the campaign log of either place records it failed (exit 2: refused, 3: every member
 diverged, any other non-zero code: a crash) or when it was twice killed in a call in which it finished no
-chunk.
+chunk although it had started with `STUCK_SECONDS` or more before the deadline (a run started late and killed
+while compiling is not counted).
 
 Before the deadline (`--deadline-seconds` after `--since`, default: the start of this process) a run is sent
 SIGINT, on which the CLI finishes the chunk in flight, saves a checkpoint and exits 130. It is sent as soon as
@@ -77,6 +78,7 @@ LOG = "campaign_log.jsonl"
 TAR = "campaign.tar.gz"
 TAR_LIMIT = 16 * 2**20
 EXIT_INTERRUPTED = 130
+STUCK_SECONDS = 300.0  # a run given this long before the deadline that twice logs no chunk is failed
 NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 
 
@@ -269,7 +271,8 @@ def status(plan: Plan, entry: Entry, events: list[dict]) -> str:
     mine = [e for e in events if e.get("entry") == entry.name]
     if any(e.get("event") == "failed" for e in mine):  # a run whose members all diverged has a summary too
         return "failed"
-    if sum(e.get("event") == "killed" and not e.get("chunks_this_call") for e in mine) >= 2:
+    if sum(e.get("event") == "killed" and not e.get("chunks_this_call")
+           and e.get("had_seconds", STUCK_SECONDS) >= STUCK_SECONDS for e in mine) >= 2:
         return "failed"
     if (plan.results / entry.name / "summary.json").exists() or (plan.state / entry.name / "summary.json").exists():
         return "finished"
@@ -342,6 +345,7 @@ class Campaign:
             self.log(entry, "finished", **common, return_mean=s.get("return_mean"), return_se=s.get("return_se"))
         elif how == "killed":
             self.log(entry, "killed", **common, chunks_this_call=chunks_this_call,
+                     had_seconds=round(self.deadline - t0, 1),
                      note="still running past the deadline; resumes from its last checkpoint" if has_checkpoint(
                          run_dir) else "still running past the deadline; no checkpoint: starts over")
         elif rc == EXIT_INTERRUPTED and has_checkpoint(run_dir):

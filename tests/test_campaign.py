@@ -256,6 +256,9 @@ def test_status_rules(tmp_path):
     assert campaign.status(plan, entry, [killed]) == "todo"  # e.g. compiling past the deadline: once more
     assert campaign.status(plan, entry, [killed, {**killed, "chunks_this_call": 3}]) == "todo"  # it progressed
     assert campaign.status(plan, entry, [killed, killed]) == "failed"
+    late = {**killed, "had_seconds": campaign.STUCK_SECONDS - 1}  # started near the deadline, killed compiling
+    assert campaign.status(plan, entry, [late, late, killed]) == "todo"
+    assert campaign.status(plan, entry, [late, {**killed, "had_seconds": campaign.STUCK_SECONDS}, killed]) == "failed"
     assert campaign.status(plan, entry, [{"entry": "b", "event": "failed"}]) == "todo"
     (plan.state / "a").mkdir(parents=True)
     (plan.state / "a" / "summary.json").write_text("{}")
