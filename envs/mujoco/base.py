@@ -328,32 +328,32 @@ def mujoco_contact_frames():
         table[key] = previous
 
 
-_RK4_A = (0.5, 0.5, 1.0)  # the classic tableau's subdiagonal
+_RK4_A = (0.0, 0.5, 0.5, 1.0)  # the classic tableau: stage i evaluates at the state advanced by A[i] h along stage i-1
 _RK4_B = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 
-def _quat_dot(q: jax.Array, w: jax.Array) -> jax.Array:
-    """dq/dt of a unit quaternion (w, x, y, z) turning at body-frame angular velocity `w`: q (0, w) / 2."""
-    return 0.5 * _mjx_math.quat_mul_axis(q, w)
-
-
-def _advance_qpos(mx: mjx.Model, q0: jax.Array, dt, qvels, quats, weights) -> jax.Array:
-    """q0 advanced by dt of the `weights`-weighted velocities: linear coordinates (slide, hinge, free-joint
-    position) by the weighted velocity, quaternions (free and ball joints) by their weighted derivatives at
-    `quats` (the qpos each velocity belongs to), normalised."""
-    q = q0
-    v = sum(w * qv for w, qv in zip(weights, qvels, strict=True))
+def _qpos_rate(mx: mjx.Model, q: jax.Array, v: jax.Array) -> jax.Array:
+    """dq/dt in qpos coordinates at (q, v): the velocity for slide, hinge and free-joint position coordinates,
+    q (0, w) / 2 for each joint quaternion (free and ball joints) turning at body-frame angular velocity w."""
+    rate = jnp.zeros_like(q)
     for typ, qadr, dadr in zip(mx.jnt_type.tolist(), mx.jnt_qposadr.tolist(), mx.jnt_dofadr.tolist(), strict=True):
         if typ in (mujoco.mjtJoint.mjJNT_HINGE.value, mujoco.mjtJoint.mjJNT_SLIDE.value):
-            q = q.at[qadr].add(dt * v[dadr])
+            rate = rate.at[qadr].set(v[dadr])
             continue
         if typ == mujoco.mjtJoint.mjJNT_FREE.value:
-            q = q.at[qadr:qadr + 3].add(dt * v[dadr:dadr + 3])
+            rate = rate.at[qadr:qadr + 3].set(v[dadr:dadr + 3])
             qadr, dadr = qadr + 3, dadr + 3
-        rate = sum(w * _quat_dot(qs[qadr:qadr + 4], qv[dadr:dadr + 3])
-                   for w, qs, qv in zip(weights, quats, qvels, strict=True))
-        quat = q0[qadr:qadr + 4] + dt * rate
-        q = q.at[qadr:qadr + 4].set(quat / jnp.linalg.norm(quat))
+        rate = rate.at[qadr:qadr + 4].set(0.5 * _mjx_math.quat_mul_axis(q[qadr:qadr + 4], v[dadr:dadr + 3]))
+    return rate
+
+
+def _advance_qpos(mx: mjx.Model, q0: jax.Array, dt, rate: jax.Array) -> jax.Array:
+    """q0 + dt * rate, each joint quaternion normalised afterwards."""
+    q = q0 + dt * rate
+    for typ, qadr in zip(mx.jnt_type.tolist(), mx.jnt_qposadr.tolist(), strict=True):
+        if typ in (mujoco.mjtJoint.mjJNT_FREE.value, mujoco.mjtJoint.mjJNT_BALL.value):
+            qadr += 3 if typ == mujoco.mjtJoint.mjJNT_FREE.value else 0
+            q = q.at[qadr:qadr + 4].set(q[qadr:qadr + 4] / jnp.linalg.norm(q[qadr:qadr + 4]))
     return q
 
 
@@ -362,22 +362,26 @@ def _rk4_step(mx: mjx.Model, d: mjx.Data) -> mjx.Data:
     integrated by the RK4 tableau on its derivative q (0, w) / 2 and normalised. MJX 3.17's `rungekutta4`
     rotates by the exponential map of the weighted angular velocities instead, which the ant's stiff
     touch-downs amplify into visible differences from native (`benchmarks/rk4_orientation.py`; figures in
-    BENCHMARKS.md). Models without activations only."""
+    BENCHMARKS.md). The four stages are one `lax.scan`, so the forward pass (the bulk of the program) is
+    compiled once, not four times. Models without activations only."""
     if mx.na:
         raise NotImplementedError("_rk4_step: models with activations")
     h = mx.opt.timestep
-    d = mjx.forward(mx, d)
     q0, v0 = d.qpos, d.qvel
-    quats, qvels, qaccs = [q0], [v0], [d.qacc]
-    for a in _RK4_A:
-        q = _advance_qpos(mx, q0, a * h, qvels[-1:], quats[-1:], (1.0,))
-        d = mjx.forward(mx, d.replace(qpos=q, qvel=v0 + a * h * qaccs[-1]))
-        quats.append(q)
-        qvels.append(d.qvel)
-        qaccs.append(d.qacc)
-    qpos = _advance_qpos(mx, q0, h, qvels, quats, _RK4_B)
-    qvel = v0 + h * sum(b * acc for b, acc in zip(_RK4_B, qaccs, strict=True))
-    return d.replace(qpos=qpos, qvel=qvel, qacc_warmstart=d.qacc, time=d.time + h)
+
+    def stage(carry, coeffs):
+        d, rate, qacc, rate_sum, qacc_sum = carry
+        a, b, first = coeffs
+        q = jnp.where(first, q0, _advance_qpos(mx, q0, a * h, rate))  # stage 1 at the step's own state
+        d = mjx.forward(mx, d.replace(qpos=q, qvel=jnp.where(first, v0, v0 + a * h * qacc)))
+        rate = _qpos_rate(mx, q, d.qvel)
+        return (d, rate, d.qacc, rate_sum + b * rate, qacc_sum + b * d.qacc), None
+
+    zq, zv = jnp.zeros_like(q0), jnp.zeros_like(v0)
+    coeffs = (jnp.array(_RK4_A, q0.dtype), jnp.array(_RK4_B, q0.dtype), jnp.arange(4) == 0)
+    (d, _, _, rate_sum, qacc_sum), _ = jax.lax.scan(stage, (d, zq, zv, zq, zv), coeffs)
+    return d.replace(qpos=_advance_qpos(mx, q0, h, rate_sum), qvel=v0 + h * qacc_sum, qacc_warmstart=d.qacc,
+                     time=d.time + h)
 
 
 def simulate(mx: mjx.Model, data0: mjx.Data, state: MjxState, ctrl: jax.Array, frame_skip: int) -> mjx.Data:
