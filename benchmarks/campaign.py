@@ -7,14 +7,16 @@
 A plan (`benchmarks/plans/*.json`) is a JSON object: `results` (the folder its finished runs are collected
 into, relative to the checkout), `entries` (in priority order), and optionally `set` (overrides put before
 every entry's own) and `notes` (free text). An entry is
-`{"name", "experiment", "frames", "seeds", "set": ["key=value", ...], "lrs": [lr, ...], "inits": [scheme, ...]}`,
-`set`, `lrs` and `inits` optional; `name` names its run folder.
+`{"name", "experiment", "frames", "seeds", "set": ["key=value", ...], "lrs": [lr, ...], "inits": [scheme, ...],
+"alone": true}`, `set`, `lrs`, `inits` and `alone` optional; `name` names its run folder.
 
 One call trains the plan's unfinished entries in order, each as a subprocess
 `python -m hyperjax.cli run EXPERIMENT --out STATE/NAME ...` (`--resume` when STATE/NAME holds a checkpoint),
 where STATE is `/tmp/hyperjax_campaign/<plan file stem>` (kept while the machine stays warm). With `--parallel N`,
 N runs share the GPU (a program of few members leaves most of it idle), each limited to 90% / N of its memory, and
-the next entry starts as one ends. An entry is
+the next entry starts as one ends. An entry with `"alone": true` runs with no other beside it, on all of the GPU's
+memory: it starts once the runs before it have ended, and the entries after it start once it ends (a program that
+fills the GPU by itself trains faster alone than sharing it by time slices). An entry is
 finished when `<results>/<name>/summary.json` (in the checkout) or `STATE/<name>/summary.json` exists; it is
 skipped as failed when the campaign log of either place records it failed (exit 2: refused, 3: every member
 diverged, any other non-zero code: a crash) or when it was twice killed in a call in which it finished no
@@ -100,6 +102,7 @@ class Entry:
     set: tuple[str, ...] = ()
     lrs: tuple[float, ...] = ()
     inits: tuple[str, ...] = ()
+    alone: bool = False
 
     def cli_args(self, run_dir: Path, resume: bool) -> list[str]:
         """Arguments of `hyperjax run` for this entry (a resume takes everything from the run's config.json)."""
@@ -172,10 +175,10 @@ def load_plan(path: Path, state: Path | None = None) -> Plan:
         where = f"plan {path}, entry {i}"
         if not isinstance(e, dict):
             raise UsageError(f"{where}: must be an object")
-        unknown = set(e) - {"name", "experiment", "frames", "seeds", "set", "lrs", "inits"}
+        unknown = set(e) - {"name", "experiment", "frames", "seeds", "set", "lrs", "inits", "alone"}
         if unknown:
             raise UsageError(f"{where}: unknown key {sorted(unknown)[0]!r} "
-                             f"(valid: name, experiment, frames, seeds, set, lrs, inits)")
+                             f"(valid: name, experiment, frames, seeds, set, lrs, inits, alone)")
         missing = [k for k in ("name", "experiment", "frames", "seeds") if k not in e]
         if missing:
             raise UsageError(f"{where}: missing {missing[0]!r}")
@@ -191,12 +194,15 @@ def load_plan(path: Path, state: Path | None = None) -> Plan:
         if not isinstance(lrs, list) or not all(isinstance(x, int | float) and not isinstance(x, bool) and x > 0
                                                 for x in lrs):
             raise UsageError(f"{where} ({name}): 'lrs' must be a list of positive numbers")
+        if not isinstance(e.get("alone", False), bool):
+            raise UsageError(f"{where} ({name}): 'alone' must be true or false")
         entries.append(Entry(name=name, experiment=e["experiment"],
                              frames=_positive_int(e["frames"], f"{where} ({name}): 'frames'"),
                              seeds=_positive_int(e["seeds"], f"{where} ({name}): 'seeds'"),
                              set=common + _strings(e.get("set", []), f"{where} ({name}): 'set'"),
                              lrs=tuple(float(x) for x in lrs),
-                             inits=_names(e.get("inits", []), f"{where} ({name}): 'inits'")))
+                             inits=_names(e.get("inits", []), f"{where} ({name}): 'inits'"),
+                             alone=e.get("alone", False)))
     results = Path(data["results"])
     return Plan(path=Path(path), results=results if results.is_absolute() else ROOT / results,
                 entries=tuple(entries), state=Path(state).resolve() if state else STATE_ROOT / Path(path).stem)
@@ -261,6 +267,18 @@ def same_run(run_dir: Path, entry: Entry) -> bool:
         (entry.experiment, entry.frames, entry.seeds)
 
 
+def batches(entries: list[Entry]) -> list[list[Entry]]:
+    """Entries in order, cut into the groups that may run side by side: each `alone` entry is a group of its own,
+    the entries between two of them one group."""
+    groups: list[list[Entry]] = []
+    for e in entries:
+        if e.alone or not groups or groups[-1][0].alone:
+            groups.append([e])
+        else:
+            groups[-1].append(e)
+    return groups
+
+
 def run_log(plan: Plan, entry: Entry) -> Path:
     """What an entry's runs printed, across calls (beside its run dir: the CLI wants that dir empty or a run)."""
     return plan.state / "logs" / f"{entry.name}.log"
@@ -307,11 +325,17 @@ class Campaign:
                   flush=True)
 
     def run_all(self) -> None:
-        """Run the unfinished entries in plan order, `parallel` at a time (each start waits for a free slot)."""
+        """Run the unfinished entries in plan order, `parallel` at a time (each start waits for a free slot), an
+        `alone` entry by itself."""
         todo = [e for e in self.plan.entries if status(self.plan, e, self.events()) == "todo"]
-        with ThreadPoolExecutor(max_workers=self.parallel) as pool:
-            for future in [pool.submit(self.start_if_time, e) for e in todo]:
-                future.result()  # a crash of the runner itself (not of a run) surfaces here
+        for batch in batches(todo):
+            with ThreadPoolExecutor(max_workers=self.share(batch[0])) as pool:
+                for future in [pool.submit(self.start_if_time, e) for e in batch]:
+                    future.result()  # a crash of the runner itself (not of a run) surfaces here
+
+    def share(self, entry: Entry) -> int:
+        """How many runs share the GPU while this entry runs: 1 for an `alone` entry, else `parallel`."""
+        return 1 if entry.alone else self.parallel
 
     def start_if_time(self, entry: Entry) -> None:
         left = self.deadline - time.time()
@@ -334,7 +358,7 @@ class Campaign:
             out.write(f"# campaign call {self.call}: {' '.join(args[1:])}\n")
             out.flush()
             proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                    cwd=ROOT, env=self.run_env())
+                                    cwd=ROOT, env=self.run_env(entry))
             rc, how = self.watch(proc, run_dir, started=t0, first_chunk=checkpoint_chunk(run_dir) if resume else 0)
         frames = frames_done(run_dir)
         chunks_this_call = sum(int(r["frames"]) > start_frames for r in metrics_rows(run_dir))
@@ -355,13 +379,13 @@ class Campaign:
                 rc, "crashed (see run.log)")
             self.log(entry, "failed", **common, note=note)
 
-    def run_env(self) -> dict[str, str]:
+    def run_env(self, entry: Entry) -> dict[str, str]:
         """A run's environment: with runs side by side on one GPU, each may take 90% / parallel of its memory
         (JAX's default, 75% for the first process, would leave the others none); a fraction set by the caller
         stands."""
         env = dict(os.environ)
-        if self.parallel > 1:
-            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{memory_fraction(self.parallel):.3f}")
+        if self.share(entry) > 1:
+            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{memory_fraction(self.share(entry)):.3f}")
         return env
 
     def watch(self, proc: subprocess.Popen, run_dir: Path, *, started: float, first_chunk: int) -> tuple[int, str]:
@@ -485,17 +509,16 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
             disk_gib: float = 0.0, parallel: int = 1) -> int:
     """Print what the next call would do; check every entry's experiment and overrides (2 if one is invalid), and
     with `device_gib` / `disk_gib` say where a run would not fit the device's memory (its 90% / `parallel` share
-    when runs go side by side) or two of its checkpoints the disk (`hyperjax run` refuses such a run before
-    compiling: the call goes on to the next entry). With `parallel` > 1, also name each `parallel` consecutive
-    unfinished entries whose checkpoints, two each, would not fit the disk together: each run checks the disk
-    for itself alone when it starts."""
+    when runs go side by side; all of it for an `alone` entry) or two of its checkpoints the disk (`hyperjax run`
+    refuses such a run before compiling: the call goes on to the next entry). With `parallel` > 1, also name each
+    `parallel` consecutive unfinished entries of one batch (`batches`) whose checkpoints, two each, would not fit
+    the disk together: each run checks the disk for itself alone when it starts."""
     from hyperjax import experiments
     from hyperjax.config import ConfigError, apply_overrides
 
     events = read_log(plan.results / LOG) + read_log(plan.state / LOG)
     invalid, todo = 0, []
-    memory_share = device_gib * memory_fraction(parallel)
-    checkpoints = []  # (name, one checkpoint's GiB) of the unfinished entries, in order
+    checkpoints = []  # (entry, one checkpoint's GiB) of the unfinished entries, in order
     for entry in plan.entries:
         try:
             cfg = apply_overrides(experiments.get(entry.experiment), [*entry.set, f"frames={entry.frames}"])
@@ -506,7 +529,8 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
         if device_gib or disk_gib:
             memory, checkpoint = footprint(entry, cfg)
             over = [f"{what} {need:,.1f} GiB > {have:,.1f}" for what, need, have in
-                    (("device memory", memory, memory_share), ("two checkpoints", 2 * checkpoint, disk_gib)) if have
+                    (("device memory", memory, device_gib * memory_fraction(1 if entry.alone else parallel)),
+                     ("two checkpoints", 2 * checkpoint, disk_gib)) if have
                     and need > have]
             print(f"{entry.name}: device memory about {memory:,.1f} GiB, a checkpoint up to {checkpoint:,.1f} GiB"
                   + (f"; does not fit: {', '.join(over)}" if over else ""))
@@ -516,21 +540,24 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
             print(f"{entry.name}: {st}")
             continue
         if device_gib or disk_gib:
-            checkpoints.append((entry.name, checkpoint))
+            checkpoints.append((entry, checkpoint))
         done = frames_done(run_dir) if has_checkpoint(run_dir) and same_run(run_dir, entry) else 0
         rows = metrics_rows(run_dir)
         rate = (int(rows[-1]["frames"]) / float(rows[-1]["train_seconds"])
                 if rows and float(rows[-1]["train_seconds"]) > 0 else None)
         what = f"resume at {done:,} of {cfg.total_frames:,} frames" if done else \
             f"start: {cfg.total_frames:,} frames x {entry.seeds} seed(s), {cfg.num_chunks} chunks"
-        print(f"{entry.name}: {what}; python -m hyperjax.cli {' '.join(entry.cli_args(run_dir, bool(done)))}")
+        print(f"{entry.name}: {what}{' (alone)' if entry.alone else ''}; python -m hyperjax.cli {' '.join(entry.cli_args(run_dir, bool(done)))}")
         todo.append((entry, cfg.total_frames - done, rate))
-    for i in range(len(checkpoints) - parallel + 1 if parallel > 1 and disk_gib else 0):
-        group = checkpoints[i:i + parallel]
-        need = sum(2 * c for _, c in group)
-        if need > disk_gib:
-            print(f"side by side, {', '.join(n for n, _ in group)} would need {need:,.1f} GiB of disk for two "
-                  f"checkpoints each > {disk_gib:,.1f}")
+    size = {e.name: c for e, c in checkpoints}
+    for batch in batches([e for e, _ in checkpoints]) if parallel > 1 and disk_gib else []:
+        window = min(parallel, len(batch))  # the runs of a batch that can be alive at once
+        for i in range(len(batch) - window + 1 if window > 1 else 0):
+            group = [e.name for e in batch[i:i + window]]
+            need = sum(2 * size[n] for n in group)
+            if need > disk_gib:
+                print(f"side by side, {', '.join(group)} would need {need:,.1f} GiB of disk for two checkpoints "
+                      f"each > {disk_gib:,.1f}")
     if todo:
         entry, frames_left, rate = todo[0]
         est = (f"about {min(frames_left, int(rate * (deadline_seconds - min_start_seconds))):,} frames of "

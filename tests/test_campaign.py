@@ -153,11 +153,36 @@ def test_parallel_runs_side_by_side_and_start_as_slots_free(tmp_path, monkeypatc
     loaded = campaign.load_plan(plan, tmp_path / "s")
     make = lambda n: campaign.Campaign(loaded, deadline=0, save_seconds=0, min_start_seconds=0, grace_seconds=0,
                                        parallel=n)
-    assert "XLA_PYTHON_CLIENT_MEM_FRACTION" not in make(1).run_env()
-    assert make(3).run_env()["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.300"
+    first = loaded.entries[0]
+    assert "XLA_PYTHON_CLIENT_MEM_FRACTION" not in make(1).run_env(first)
+    assert make(3).run_env(first)["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.300"
     monkeypatch.setenv("XLA_PYTHON_CLIENT_MEM_FRACTION", "0.2")  # the caller's own setting stands
-    assert make(3).run_env()["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.2"
+    assert make(3).run_env(first)["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.2"
     assert campaign.main([str(plan), "--parallel", "0", "--out", str(tmp_path / "o")]) == 2
+
+
+def test_an_alone_entry_runs_by_itself(tmp_path, monkeypatch):
+    """Under --parallel 2, an `alone` entry waits for the runs before it and holds back the ones after it, and
+    gets all of the GPU's memory; the entries after it share the GPU again."""
+    monkeypatch.setenv("JAX_PLATFORMS", "cpu")
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_MEM_FRACTION", raising=False)
+    plan = tmp_path / "p.json"  # entries the CLI refuses (frames below one update): quick, no compile
+    plan.write_text(json.dumps({"results": str(tmp_path / "r"), "entries": [
+        {"name": n, "experiment": "grid_rl2", "frames": 10, "seeds": 1, **({"alone": True} if n == "b" else {})}
+        for n in ("a", "b", "c", "d")]}))
+    assert campaign.main([str(plan), "--state", str(tmp_path / "s"), "--min-start-seconds", "0", "--parallel", "2",
+                          "--out", str(tmp_path / "o")]) == 0
+    _, events, _ = _events(tmp_path / "o" / "campaign.tar.gz")
+    order = [(e["entry"], e["event"]) for e in events]
+    assert order[:4] == [("a", "started"), ("a", "failed"), ("b", "started"), ("b", "failed")]
+    assert order[4:6] == [("c", "started"), ("d", "started")]  # side by side again after it
+
+    loaded = campaign.load_plan(plan, tmp_path / "s")
+    assert [[e.name for e in b] for b in campaign.batches(list(loaded.entries))] == [["a"], ["b"], ["c", "d"]]
+    call = campaign.Campaign(loaded, deadline=0, save_seconds=0, min_start_seconds=0, grace_seconds=0, parallel=2)
+    a, b = loaded.entries[:2]
+    assert "XLA_PYTHON_CLIENT_MEM_FRACTION" not in call.run_env(b)
+    assert call.run_env(a)["XLA_PYTHON_CLIENT_MEM_FRACTION"] == "0.450"
 
 
 @pytest.mark.parametrize("plan, message", [
@@ -173,6 +198,8 @@ def test_parallel_runs_side_by_side_and_start_as_slots_free(tmp_path, monkeypatc
      "'lr' is not KEY=VALUE"),
     ('{"results": "r", "entries": [{"name": "a", "experiment": "x", "frames": 1, "seeds": 1},'
      ' {"name": "a", "experiment": "y", "frames": 1, "seeds": 1}]}', "name 'a' is used twice"),
+    ('{"results": "r", "entries": [{"name": "a", "experiment": "x", "frames": 1, "seeds": 1, "alone": 1}]}',
+     "'alone' must be true or false"),
     ("{not json", "is not valid JSON"),
 ])
 def test_bad_plan_is_rejected_with_one_line(tmp_path, plan, message):
@@ -224,17 +251,24 @@ def test_dry_run_of_a_parallel_call_checks_memory_shares_and_the_disk_together(c
 
     path = ROOT / "benchmarks" / "plans" / "table1_short.json"
     plan = campaign.load_plan(path)
-    hn, standard = (next(e for e in plan.entries if e.name == n) for n in ("ant_dir_hn", "ant_dir_standard"))
-    (m_hn, c_hn), (_, c_std) = (campaign.footprint(e, apply_overrides(experiments.get(e.experiment), list(e.set)))
-                                for e in (hn, standard))
-    disk = 2 * c_hn + c_std  # each fits alone, the two side by side do not
-    device = 2 * m_hn / 0.9 * 0.99  # the HN program fits the whole device, not its half
+    hn, standard, film = (next(e for e in plan.entries if e.name == n)
+                          for n in ("ant_dir_hn", "ant_dir_standard", "ant_dir_film"))
+    assert hn.alone and not standard.alone and not film.alone
+    size = lambda e: campaign.footprint(e, apply_overrides(experiments.get(e.experiment), list(e.set)))
+    (m_hn, c_hn), (_, c_std), (m_film, c_film) = (size(e) for e in (hn, standard, film))
+    disk = 2 * c_film + c_std  # each fits alone, the two side by side do not
+    device = 2 * m_film / 0.9 * 0.99  # the FiLM program fits the whole device, not its half
     assert campaign.main([str(path), "--dry-run", "--parallel", "2", "--disk-gib", f"{disk:.3f}", "--device-gib",
                           f"{device:.3f}"]) == 0
     out = capsys.readouterr().out
-    assert f"ant_dir_hn: device memory about {m_hn:,.1f} GiB, a checkpoint up to {c_hn:,.1f} GiB; does not fit: " \
-        f"device memory {m_hn:,.1f} GiB > {device * 0.9 / 2:,.1f}\n" in out, out
-    assert f"side by side, ant_dir_hn, ant_dir_standard would need {2 * (c_hn + c_std):,.1f} GiB of disk" in out
+    assert f"ant_dir_film: device memory about {m_film:,.1f} GiB, a checkpoint up to {c_film:,.1f} GiB; does not " \
+        f"fit: device memory {m_film:,.1f} GiB > {device * 0.9 / 2:,.1f}\n" in out, out
+    assert f"side by side, ant_dir_standard, ant_dir_film would need {2 * (c_std + c_film):,.1f} GiB of disk" in out
+    assert "side by side, ant_dir_hn" not in out and ", walker_hn" not in out  # an alone entry shares nothing
+    device = 2 * m_hn / 0.9 * 0.99  # the HN program fits the whole device, not its half: alone, it gets all of it
+    assert campaign.main([str(path), "--dry-run", "--parallel", "2", "--device-gib", f"{device:.3f}"]) == 0
+    out = capsys.readouterr().out
+    assert f"ant_dir_hn: device memory about {m_hn:,.1f} GiB, a checkpoint up to {c_hn:,.1f} GiB\n" in out, out
     assert campaign.main([str(path), "--dry-run", "--disk-gib", f"{disk:.3f}"]) == 0  # one at a time: no such line
     assert "side by side" not in capsys.readouterr().out
 
