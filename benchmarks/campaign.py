@@ -279,6 +279,11 @@ def batches(entries: list[Entry]) -> list[list[Entry]]:
     return groups
 
 
+def sharing(entry: Entry, parallel: int) -> int:
+    """How many runs share the GPU while `entry` runs under `--parallel`: 1 for an `alone` entry."""
+    return 1 if entry.alone else parallel
+
+
 def run_log(plan: Plan, entry: Entry) -> Path:
     """What an entry's runs printed, across calls (beside its run dir: the CLI wants that dir empty or a run)."""
     return plan.state / "logs" / f"{entry.name}.log"
@@ -329,13 +334,9 @@ class Campaign:
         `alone` entry by itself."""
         todo = [e for e in self.plan.entries if status(self.plan, e, self.events()) == "todo"]
         for batch in batches(todo):
-            with ThreadPoolExecutor(max_workers=self.share(batch[0])) as pool:
+            with ThreadPoolExecutor(max_workers=sharing(batch[0], self.parallel)) as pool:
                 for future in [pool.submit(self.start_if_time, e) for e in batch]:
                     future.result()  # a crash of the runner itself (not of a run) surfaces here
-
-    def share(self, entry: Entry) -> int:
-        """How many runs share the GPU while this entry runs: 1 for an `alone` entry, else `parallel`."""
-        return 1 if entry.alone else self.parallel
 
     def start_if_time(self, entry: Entry) -> None:
         left = self.deadline - time.time()
@@ -383,9 +384,9 @@ class Campaign:
         """A run's environment: with runs side by side on one GPU, each may take 90% / parallel of its memory
         (JAX's default, 75% for the first process, would leave the others none); a fraction set by the caller
         stands."""
-        env = dict(os.environ)
-        if self.share(entry) > 1:
-            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{memory_fraction(self.share(entry)):.3f}")
+        env, n = dict(os.environ), sharing(entry, self.parallel)
+        if n > 1:
+            env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{memory_fraction(n):.3f}")
         return env
 
     def watch(self, proc: subprocess.Popen, run_dir: Path, *, started: float, first_chunk: int) -> tuple[int, str]:
@@ -518,7 +519,7 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
 
     events = read_log(plan.results / LOG) + read_log(plan.state / LOG)
     invalid, todo = 0, []
-    checkpoints = []  # (entry, one checkpoint's GiB) of the unfinished entries, in order
+    checkpoints: dict[str, float] = {}  # one checkpoint's GiB of each unfinished entry
     for entry in plan.entries:
         try:
             cfg = apply_overrides(experiments.get(entry.experiment), [*entry.set, f"frames={entry.frames}"])
@@ -529,7 +530,7 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
         if device_gib or disk_gib:
             memory, checkpoint = footprint(entry, cfg)
             over = [f"{what} {need:,.1f} GiB > {have:,.1f}" for what, need, have in
-                    (("device memory", memory, device_gib * memory_fraction(1 if entry.alone else parallel)),
+                    (("device memory", memory, device_gib * memory_fraction(sharing(entry, parallel))),
                      ("two checkpoints", 2 * checkpoint, disk_gib)) if have
                     and need > have]
             print(f"{entry.name}: device memory about {memory:,.1f} GiB, a checkpoint up to {checkpoint:,.1f} GiB"
@@ -540,21 +541,21 @@ def dry_run(plan: Plan, deadline_seconds: float, min_start_seconds: float, devic
             print(f"{entry.name}: {st}")
             continue
         if device_gib or disk_gib:
-            checkpoints.append((entry, checkpoint))
+            checkpoints[entry.name] = checkpoint
         done = frames_done(run_dir) if has_checkpoint(run_dir) and same_run(run_dir, entry) else 0
         rows = metrics_rows(run_dir)
         rate = (int(rows[-1]["frames"]) / float(rows[-1]["train_seconds"])
                 if rows and float(rows[-1]["train_seconds"]) > 0 else None)
         what = f"resume at {done:,} of {cfg.total_frames:,} frames" if done else \
             f"start: {cfg.total_frames:,} frames x {entry.seeds} seed(s), {cfg.num_chunks} chunks"
-        print(f"{entry.name}: {what}{' (alone)' if entry.alone else ''}; python -m hyperjax.cli {' '.join(entry.cli_args(run_dir, bool(done)))}")
+        alone = " (alone)" if entry.alone else ""
+        print(f"{entry.name}: {what}{alone}; python -m hyperjax.cli {' '.join(entry.cli_args(run_dir, bool(done)))}")
         todo.append((entry, cfg.total_frames - done, rate))
-    size = {e.name: c for e, c in checkpoints}
-    for batch in batches([e for e, _ in checkpoints]) if parallel > 1 and disk_gib else []:
+    for batch in batches([e for e in plan.entries if e.name in checkpoints]) if parallel > 1 and disk_gib else []:
         window = min(parallel, len(batch))  # the runs of a batch that can be alive at once
         for i in range(len(batch) - window + 1 if window > 1 else 0):
             group = [e.name for e in batch[i:i + window]]
-            need = sum(2 * size[n] for n in group)
+            need = sum(2 * checkpoints[n] for n in group)
             if need > disk_gib:
                 print(f"side by side, {', '.join(group)} would need {need:,.1f} GiB of disk for two checkpoints "
                       f"each > {disk_gib:,.1f}")
