@@ -3,6 +3,7 @@
     python benchmarks/bench_metaworld.py                        # MJX at 1024 / 4096 / 16384 envs
     python benchmarks/bench_metaworld.py --envs 16 64 --steps 20
     python benchmarks/bench_metaworld.py --native               # native Meta-World, per core
+    python benchmarks/bench_metaworld.py --host --envs 64 256 --workers 0 2 16   # native, from the compiled loop
     python benchmarks/bench_metaworld.py --set iterations=4 ls_iterations=10
     python benchmarks/bench_metaworld.py --scripted [--native]  # scripted policy's success, 50+50 tasks
     python benchmarks/bench_metaworld.py --scripted --horizon 150 --tasks 20   # a shorter check (CPU)
@@ -12,6 +13,10 @@ uniform random actions in one jitted `lax.scan`, timed after a compiled warm-up 
 is the first call's. Native: one `metaworld` env in this process (the shim of
 `hyperjax_envs.metaworld.native`), uniform random actions, resets every 500 steps, with the
 shim's array-based `touching_object` and with metaworld's own per-contact loop.
+Host: `ml1_pick_place_native` (`envs/metaworld/host.py`), native Meta-World restored and stepped on the
+host from a jitted `lax.scan` as training steps it, `envs` envs on distinct train tasks, uniform random
+actions, in this process (`--workers 0`) or split among that many spawned processes; timed after a
+warm-up call that also starts the workers.
 Scripted: Meta-World's scripted pick-place policy (given the goal) for one 500-step episode on
 each of the 50 train and 50 test variations of ML1 (seed 0); success as the reference counts it
 (`info["success"]` in any step of the episode) and at the episode's last step, and the first step
@@ -24,6 +29,7 @@ Prints one table (markdown).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 
@@ -67,6 +73,29 @@ def bench_mjx(n_envs: int, steps: int, overrides: dict) -> tuple[float, float]:
     state, r = run(state, jax.random.key(2))
     jax.block_until_ready(r)
     return n_envs * steps / (time.perf_counter() - t), compile_s
+
+
+def bench_host(n_envs: int, steps: int, workers: int) -> float:
+    import jax
+    import jax.numpy as jnp
+    from hyperjax_envs.metaworld.host import HostTask, NativeML1
+
+    env = NativeML1(workers=workers)
+    state, _ = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), n_envs), HostTask(jnp.arange(n_envs) % 50))
+
+    @jax.jit
+    def run(state, key):
+        def body(s, k):
+            a = jax.random.uniform(k, (n_envs, 4), minval=-1.0, maxval=1.0)
+            s, obs, r, _ = jax.vmap(env.step)(jax.random.split(k, n_envs), s, a)
+            return s, r.sum()
+
+        return jax.lax.scan(body, state, jax.random.split(key, steps))
+
+    state, r = jax.block_until_ready(run(state, jax.random.key(1)))
+    t = time.perf_counter()
+    jax.block_until_ready(run(state, jax.random.key(2)))
+    return n_envs * steps / (time.perf_counter() - t)
 
 
 def bench_native(steps: int, array_contacts: bool) -> float:
@@ -168,6 +197,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=50, help="env steps per timed call (MJX)")
     p.add_argument("--native", action="store_true", help="time native Meta-World instead (one core)")
     p.add_argument("--native-steps", type=int, default=2000)
+    p.add_argument("--host", action="store_true", help="time ml1_pick_place_native from a jitted scan")
+    p.add_argument("--workers", type=int, nargs="+", default=[0, os.cpu_count() or 1],
+                   help="host: processes stepping the batch (0: this process)")
     p.add_argument("--scripted", action="store_true", help="scripted policy's success over 50+50 tasks")
     p.add_argument("--horizon", type=int, default=500, help="scripted: env steps per episode (at most 500)")
     p.add_argument("--tasks", type=int, default=50, help="scripted: the first N variations of each split")
@@ -177,11 +209,18 @@ def main(argv=None) -> int:
         p.error("--tasks must be 1-50 and --horizon at least 1")
     try:
         overrides = parse_sets(args.set)
-        if args.native:
+        if args.native or args.host:
             from hyperjax_envs.metaworld import native
 
             if not native.available():
                 raise ImportError("native Meta-World is not installed: run `make metaworld`")
+            if args.host:
+                print("| ML1 pick-place-v3, native Meta-World from the compiled loop | envs | workers | env-steps/s |")
+                print("|---|---|---|---|")
+                for n in args.envs:
+                    for w in args.workers:
+                        print(f"| host | {n} | {w} | {bench_host(n, args.steps, w):,.0f} |", flush=True)
+                return 0
             if args.scripted:
                 print_scripted("native", scripted_native(args.horizon, args.tasks))
                 return 0

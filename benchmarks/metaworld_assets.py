@@ -1,8 +1,10 @@
-"""Copy the Meta-World scene files the MJX tasks load into `.whl/mwslim/metaworld/assets/` for the GPU machine.
+"""Copy the Meta-World package into `.whl/mwslim/metaworld/` for the GPU machine: its code, and the scene files the
+MJX tasks load.
 
 The device machine has no metaworld and reaches no registry; `benchmarks/device_setup.sh` copies `.whl/mwslim/metaworld`
-into its site folder, where `scene.scene_path` finds it (as a namespace package: assets only, no code). The whole
-assets folder (39 MB) and the wheels (33 MB) would exceed a run's 64 MiB carry, so this copies only what the
+into its site folder, where `scene.scene_path` finds the scenes and native Meta-World (`envs/metaworld/host.py`)
+imports (its own needs, gymnasium and scipy, are there). The whole assets folder (39 MB) and the wheels (33 MB)
+would exceed a run's 64 MiB carry, so this copies the package's Python files (under 1 MB) and only what the
 scenes of ML1 Pick-Place and ML10's fifteen classes read: every MJCF under `sawyer_xyz/`, `objects/` and `scene/` (the
 includes), and each mesh and texture file those scenes name. Each copied scene is then loaded from the copy.
 
@@ -45,7 +47,7 @@ def needed_files(assets: Path, scenes: list[str]) -> set[Path]:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=".whl/mwslim", help="folder that receives metaworld/assets/...")
+    p.add_argument("--out", default=".whl/mwslim", help="folder that receives metaworld/...")
     args = p.parse_args(argv)
     from hyperjax_envs.metaworld.scene import scene_path
 
@@ -56,6 +58,11 @@ def main(argv=None) -> int:
         return 2
     scenes = scene_names()
     files = needed_files(assets, scenes)
+    package = assets.parent
+    code = sorted(p.relative_to(package) for p in package.rglob("*") if p.suffix == ".py" or p.name == "py.typed")
+    for rel in code:
+        (Path(args.out) / "metaworld" / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(package / rel, Path(args.out) / "metaworld" / rel)
     dest = Path(args.out) / "metaworld" / "assets"
     for rel in sorted(files):
         (dest / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -63,7 +70,8 @@ def main(argv=None) -> int:
     for name in scenes:  # every scene must load from the copy alone
         mujoco.MjModel.from_xml_path(str(dest / "sawyer_xyz" / name))
     size = sum(os.path.getsize(dest / rel) for rel in files)
-    print(f"{len(files)} files ({size / 2**20:.1f} MiB) for {len(scenes)} scenes -> {dest}")
+    print(f"{len(code)} code files and {len(files)} scene files ({size / 2**20:.1f} MiB) for {len(scenes)} scenes "
+          f"-> {dest.parent}")
     return 0
 
 
