@@ -44,6 +44,7 @@ import concurrent.futures
 import functools
 import multiprocessing
 import os
+import signal
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -211,10 +212,16 @@ def _step_chunk(args):
     return step_native(*args)
 
 
+def _ignore_interrupts() -> None:
+    # Ctrl-C reaches the whole process group: the trainer finishes its chunk and saves, so its workers go on
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 @functools.cache
 def _pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
     # spawned, not forked: JAX's runtime does not survive fork()
-    pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    pool = concurrent.futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                                  initializer=_ignore_interrupts)
     atexit.register(pool.shutdown, wait=False, cancel_futures=True)
     return pool
 
@@ -271,7 +278,7 @@ class NativeML1:
 
     @property
     def n_workers(self) -> int:
-        return os.cpu_count() or 1 if self.workers < 0 else self.workers
+        return (os.cpu_count() or 1) if self.workers < 0 else self.workers
 
     def sample_task(self, key: jax.Array) -> HostTask:
         return HostTask(jax.random.randint(key, (), 0, len(self._resets[0])))
