@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The device measurements still open (issues 34, 37, 38), as four bounded calls of at most 600 s each, printed to $OUT.
+# The device measurements still open (issues 34, 37, 38), as five bounded calls of at most 600 s each, printed to $OUT.
 # Run on the device machine with carry [".whl"] (wheels: ../shared/device/wheels.sh; Meta-World scenes into
 # .whl/mwslim/: .venv/bin/python benchmarks/metaworld_assets.py):
 #   bash benchmarks/gpu_session.sh 1   brax's humanoid at 16384 envs, the one cell of issue 34's cost table still open
@@ -11,6 +11,8 @@
 #                                      the 30-member Ant-Dir program and its raw env row (6 / 6 caps)  -> members.txt
 #   bash benchmarks/gpu_session.sh 4   Cheetah-Dir's 5-member Standard and 30-member HN programs alone, to set against
 #                                      their rates side by side (BENCHMARKS.md, session 34)        -> members_cheetah.txt
+#   bash benchmarks/gpu_session.sh 5   native Meta-World from the compiled loop on the machine's CPU cores (0, 8, 16
+#                                      workers) beside MJX Pick-Place at the same 1536 envs        -> host_metaworld.txt
 # Each timeout is sized from sessions 32 (H100) and 33 (H200): brax's models compile in 10-18 s, the reference
 # humanoid in 73-99 s, the reference ant in 39-56 s, pick-place in ~70 s, the 30-member program in 159 s.
 # Rows print as they finish, so a call cut by its timeout keeps the rows before the cut (call 1 runs until 585 s
@@ -38,5 +40,9 @@ case "${1:-1}" in
   4)
     timeout 240 python3 benchmarks/bench_members.py --task cheetah_dir --cases standard hn --chunks 2 \
       --updates-per-chunk 4 2>&1 | quiet | tee "$OUT/members_cheetah.txt" ;;
-  *) echo "usage: bash benchmarks/gpu_session.sh 1|2|3|4" >&2; exit 2 ;;
+  5)
+    timeout 300 python3 benchmarks/bench_metaworld.py --host --envs 192 1536 --steps 20 --workers 0 8 16 2>&1 | quiet \
+      | tee "$OUT/host_metaworld.txt"
+    timeout 200 python3 benchmarks/bench_metaworld.py --envs 1536 2>&1 | quiet | tee -a "$OUT/host_metaworld.txt" ;;
+  *) echo "usage: bash benchmarks/gpu_session.sh 1|2|3|4|5" >&2; exit 2 ;;
 esac
