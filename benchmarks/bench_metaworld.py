@@ -78,9 +78,9 @@ def bench_mjx(n_envs: int, steps: int, overrides: dict) -> tuple[float, float]:
 def bench_host(n_envs: int, steps: int, workers: int) -> float:
     import jax
     import jax.numpy as jnp
-    from hyperjax_envs.metaworld.host import HostTask, NativeML1
+    from hyperjax_envs.metaworld.host import HostTask, NativeMetaWorld
 
-    env = NativeML1(workers=workers)
+    env = NativeMetaWorld(workers=workers)
     state, _ = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), n_envs), HostTask(jnp.arange(n_envs) % 50))
 
     @jax.jit

@@ -112,5 +112,6 @@ register("humanoid_dir", _lazy("hyperjax_envs.mujoco.humanoid_dir", "HumanoidDir
 register("ml1_pick_place", _lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace"))
 register("ml1_pick_place_v2", _lazy("hyperjax_envs.metaworld.pick_place", "ML1PickPlace", reward_version="v2"))
 # native Meta-World stepped on the host (envs/metaworld/host.py): exact, at the host's speed
-register("ml1_pick_place_native", _lazy("hyperjax_envs.metaworld.host", "NativeML1"))
+register("ml1_pick_place_native", _lazy("hyperjax_envs.metaworld.host", "NativeMetaWorld"))
+register("ml10_native", _lazy("hyperjax_envs.metaworld.host", "NativeML10"))
 register("ml10", _lazy("hyperjax_envs.metaworld.ml10", "ML10"))

@@ -29,7 +29,7 @@ def test_restored_steps_equal_native_stepping(reward_version):
     success equal the env stepping on, bit for bit."""
     env, tasks = native.make_ml1("train", 0, reward_version)
     goals = native.task_rand_vecs(tasks)[:, 3:]
-    sim = host.NativeML1(reward_version=reward_version, workers=0)
+    sim = host.NativeMetaWorld(reward_version=reward_version, workers=0)
     bits, reset_obs = sim._resets
     rng = np.random.default_rng(1)
     for task, scripted in ((2, True), (9, False)):
@@ -55,7 +55,7 @@ def test_env_in_a_jitted_member_vmapped_trial_loop_equals_native():
     import jax
     from hyperjax_envs import Trial
 
-    trial = Trial(host.NativeML1(workers=2, episode_length=20))
+    trial = Trial(host.NativeMetaWorld(workers=2, episode_length=20))
     members, n, steps = 2, 6, 45
     keys = jax.random.split(jax.random.key(0), (members, n))
     actions = jax.random.uniform(jax.random.key(1), (steps, members, n, 4), minval=-1.2, maxval=1.2)
@@ -92,9 +92,9 @@ def test_env_in_a_jitted_member_vmapped_trial_loop_equals_native():
 @needs_metaworld
 def test_bad_fields_are_refused():
     with pytest.raises(ValueError, match="split"):
-        host.NativeML1(split="val")
+        host.NativeMetaWorld(split="val")
     with pytest.raises(ValueError, match="reward_version"):
-        host.NativeML1(reward_version="v3")
+        host.NativeMetaWorld(reward_version="v3")
 
 
 @needs_metaworld
@@ -134,3 +134,29 @@ def test_training_on_native_meta_world_resumes_bit_identically(tmp_path):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     assert not np.array_equal(np.asarray(states[0].env.trial_state.env_state.bits),
                               np.asarray(like.env.trial_state.env_state.bits))  # the envs did move
+
+
+@needs_metaworld
+def test_every_ml10_class_steps_as_native_from_restored_states():
+    """Each of ML10's fifteen classes (v2 rewards): the reset observations of its first and last task, and 100
+    steps of random actions on one task taken from the state vector alone, equal native ML10's env bit for
+    bit."""
+    from hyperjax_envs.metaworld.tasks import ML10_TEST, ML10_TRAIN
+
+    rng = np.random.default_rng(2)
+    for split, names in (("train", ML10_TRAIN), ("test", ML10_TEST)):
+        for cls in host.NativeML10(split=split, workers=0).members:
+            env, tasks = native.make_ml10(cls.env_name, split)
+            bits, reset_obs = cls._resets
+            for task in (0, 49):
+                env.set_task(tasks[task])
+                obs, _ = env.reset()
+                np.testing.assert_array_equal(reset_obs[task], obs.astype(np.float32), err_msg=cls.env_name)
+            state = bits[49:]
+            for t in range(100):
+                action = rng.uniform(-1, 1, 4).astype(np.float32)
+                obs, reward, _, _, info = env.step(action.astype(np.float64))
+                state, o, r, s = host.step_native(cls.env_name, "v2", state, action[None])
+                np.testing.assert_array_equal(o[0], obs.astype(np.float32), err_msg=f"{cls.env_name} step {t}")
+                assert (r[0], s[0]) == (np.float32(reward), bool(info["success"])), f"{cls.env_name} step {t}"
+        assert [m.env_name for m in host.NativeML10(split=split).members] == list(names)

@@ -1,9 +1,11 @@
 """Native Meta-World as a training environment: metaworld's own env, stepped on the host from the compiled loop.
 
-`NativeML1(split, task_seed, reward_version, workers)` (registered as `ml1_pick_place_native`) is an `Env`
-whose simulator is native Meta-World itself (metaworld 3.1.1 under MuJoCo 4, `native.py`): exact Meta-World,
-for users who want it and as the fallback of issue 38, at the host's speed. Any ML1 experiment runs on it with
-`--set env=ml1_pick_place_native`.
+`NativeMetaWorld(env_name, benchmark, split, task_seed, reward_version, workers)` is an `Env` whose simulator is
+native Meta-World itself (metaworld 3.1.1 under MuJoCo 4, `native.py`), one task class with its 50 variations:
+exact Meta-World, for users who want it and as the fallback of issues 38 and 39, at the host's speed.
+`ml1_pick_place_native` is ML1 Pick-Place (v1 reward), and `ml10_native` (`NativeML10`) ML10's classes as a
+mixture, as `ml10.py` on MJX (v2 rewards). Any ML1 or ML10 experiment runs on them with
+`--set env=ml1_pick_place_native` or `--set env=ml10_native`.
 
 It is pure, as every `Env` is. Its state is the native env's whole state, so that a step restores that state
 into a native env, steps it once with metaworld's own `step` and reads the new state back. Stepping a restored
@@ -27,8 +29,9 @@ members, lives in checkpoints and resumes exactly, like the MJX tasks.
   state inside its worker process, where neither a checkpoint nor a vmap over members could reach it; these
   workers keep none.
 * Observation, reward and success are native's: `obs` as float32, the reward of `reward_version`
-  (v1, the paper's Pick-Place, as `pick_place.py`), `info["success"]` of the step; 500-step episodes, two per
-  trial, the 50 train or 50 test tasks of `metaworld.ML1("pick-place-v3", seed=task_seed)`.
+  (for ML1 Pick-Place v1, the paper's, as `pick_place.py`), `info["success"]` of the step; 500-step episodes,
+  two per trial, the class's 50 train or 50 test tasks of `metaworld.ML1(env_name, seed=task_seed)` or
+  `metaworld.ML10(seed=task_seed)`.
 
 Every env step waits for the host (a device-host round trip on a GPU); `benchmarks/bench_metaworld.py --host`
 measures the rate. The workers are spawned processes, which import the main module: a script that builds
@@ -184,6 +187,7 @@ _ENVS: dict = {}  # (env_name, reward_version) -> (env, layout), one per process
 
 
 def _native(env_name: str, reward_version: str):
+    """A native env of the class `env_name` (any task set: a step restores every task-dependent value)."""
     key = (env_name, reward_version)
     if key not in _ENVS:
         env, tasks = native.make_ml1("train", 0, reward_version, env_name)
@@ -238,13 +242,17 @@ class HostState(NamedTuple):
     success: jax.Array  # () bool, `info["success"]` of the step that produced this state
 
 
+BENCHMARKS = ("ML1", "ML10")
+
+
 @dataclass(frozen=True)
-class NativeML1:
-    split: str = "train"  # "train" | "test": which 50 variations of ML1
-    task_seed: int = 0  # the seed of metaworld.ML1(...) whose variations are used
+class NativeMetaWorld:
+    env_name: str = native.ML1_ENV  # the task class, e.g. "pick-place-v3"
+    benchmark: str = "ML1"  # whose variations: metaworld.ML1(env_name, task_seed) or metaworld.ML10(task_seed)
+    split: str = "train"  # "train" | "test": which 50 variations
+    task_seed: int = 0  # the seed of the benchmark whose variations are used
     reward_version: str = "v1"
     workers: int = -1  # host processes that step the batch; 0: this process; -1: one per CPU core
-    env_name: str = native.ML1_ENV
     episode_length: int = 500
     episodes_per_trial: int = 2
 
@@ -253,21 +261,23 @@ class NativeML1:
     discrete: bool = False
 
     def __post_init__(self):
-        if self.split not in ("train", "test"):
-            raise ValueError(f"split must be 'train' or 'test', got {self.split!r}")
+        _check(self.split, self.workers)
+        if self.benchmark not in BENCHMARKS:
+            raise ValueError(f"benchmark must be one of {', '.join(BENCHMARKS)}, got {self.benchmark!r}")
         if self.reward_version not in ("v1", "v2"):
             raise ValueError(f"reward_version must be 'v1' or 'v2', got {self.reward_version!r}")
-        if not native.available():
-            raise ValueError("the native Meta-World env needs the metaworld package: run `make metaworld`")
 
     @functools.cached_property
     def _resets(self) -> tuple[np.ndarray, np.ndarray]:
         """The reset state (50, 2n) uint32 and observation (50, 39) float32 of each task of the split."""
-        env, tasks = native.make_ml1(self.split, self.task_seed, self.reward_version, self.env_name)
+        if self.benchmark == "ML1":
+            env, tasks = native.make_ml1(self.split, self.task_seed, self.reward_version, self.env_name)
+        else:
+            env, tasks = native.make_ml10(self.env_name, self.split, self.task_seed, self.reward_version)
         layout = _native(self.env_name, self.reward_version)[1]
         env.set_task(tasks[0])
         if Layout.of(env) != layout:
-            raise RuntimeError(f"{self.env_name}'s native state differs between its train and test envs")
+            raise RuntimeError(f"{self.env_name}'s native state differs between its {self.benchmark} env and ML1's")
         states, observations = [], []
         for task in tasks:
             env.set_task(task)
@@ -309,3 +319,43 @@ class NativeML1:
     def success(self, state: HostState) -> jax.Array:
         """() bool: Meta-World's `info["success"]` of the step that produced `state`."""
         return state.success
+
+
+@dataclass(frozen=True)
+class NativeML10:
+    """Meta-World ML10 on native Meta-World: a mixture (`hyperjax_envs.trial.MixtureTrial`) of one
+    `NativeMetaWorld` per class of its split, with `metaworld.ML10(task_seed)`'s variations and v2 rewards, laid
+    out as `ml10.ML10` (MJX) lays out its classes. Each class's block of the batch is one host call per step."""
+
+    split: str = "train"  # "train": the ten training classes | "test": the five held-out classes
+    task_seed: int = 0
+    workers: int = -1
+    episodes_per_trial: int = 2
+
+    obs_dim: int = OBS_DIM
+    action_dim: int = 4
+    discrete: bool = False
+    episode_length: int = 500
+
+    def __post_init__(self):
+        _check(self.split, self.workers)
+
+    @property
+    def class_names(self) -> tuple[str, ...]:
+        from hyperjax_envs.metaworld import tasks
+
+        return tasks.ML10_TRAIN if self.split == "train" else tasks.ML10_TEST
+
+    @functools.cached_property
+    def members(self) -> tuple[NativeMetaWorld, ...]:
+        return tuple(NativeMetaWorld(name, "ML10", self.split, self.task_seed, "v2", self.workers,
+                                     self.episode_length, self.episodes_per_trial) for name in self.class_names)
+
+
+def _check(split: str, workers: int) -> None:
+    if split not in ("train", "test"):
+        raise ValueError(f"split must be 'train' or 'test', got {split!r}")
+    if workers < -1:
+        raise ValueError(f"workers must be -1 (one per CPU core), 0 (this process) or a count, got {workers}")
+    if not native.available():
+        raise ValueError("the native Meta-World env needs the metaworld package: run `make metaworld`")

@@ -13,10 +13,12 @@ MuJoCo 4 (`make metaworld`). Two of its methods need a compatibility shim there,
   summed normal force between the object and each finger pad) from those arrays.
 
 `make_ml1` builds one native ML1 environment with its 50 train or 50 test tasks, exactly as
-`metaworld.ML1(env_name, seed)` does.
+`metaworld.ML1(env_name, seed)` does; `make_ml10` one class of `metaworld.ML10(seed)` with its 50 tasks.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -81,6 +83,25 @@ def make_ml1(split: str = "train", seed: int = 0, reward_function_version: str =
     env = classes[env_name](reward_function_version=reward_function_version)
     tasks = ml1.train_tasks if split == "train" else ml1.test_tasks
     return env, tasks
+
+
+@functools.cache
+def _ml10(seed: int):
+    import metaworld
+
+    apply_compat()
+    return metaworld.ML10(seed=seed)
+
+
+def make_ml10(env_name: str, split: str = "train", seed: int = 0, reward_function_version: str = "v2"):
+    """A native env of ML10's class `env_name` and that class's 50 tasks of `metaworld.ML10(seed)`'s train or
+    test split: `(env, tasks)`."""
+    bench = _ml10(seed)
+    classes = bench.train_classes if split == "train" else bench.test_classes
+    if env_name not in classes:
+        raise ValueError(f"{env_name!r} is not an ML10 {split} class; those are {', '.join(classes)}")
+    tasks = [t for t in (bench.train_tasks if split == "train" else bench.test_tasks) if t.env_name == env_name]
+    return classes[env_name](reward_function_version=reward_function_version), tasks
 
 
 def task_rand_vecs(tasks) -> np.ndarray:
