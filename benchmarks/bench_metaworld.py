@@ -4,6 +4,7 @@
     python benchmarks/bench_metaworld.py --envs 16 64 --steps 20
     python benchmarks/bench_metaworld.py --native               # native Meta-World, per core
     python benchmarks/bench_metaworld.py --host --envs 64 256 --workers 0 2 16   # native, from the compiled loop
+    python benchmarks/bench_metaworld.py --host --host-env ml10_native --envs 200
     python benchmarks/bench_metaworld.py --set iterations=4 ls_iterations=10
     python benchmarks/bench_metaworld.py --scripted [--native]  # scripted policy's success, 50+50 tasks
     python benchmarks/bench_metaworld.py --scripted --horizon 150 --tasks 20   # a shorter check (CPU)
@@ -13,10 +14,11 @@ uniform random actions in one jitted `lax.scan`, timed after a compiled warm-up 
 is the first call's. Native: one `metaworld` env in this process (the shim of
 `hyperjax_envs.metaworld.native`), uniform random actions, resets every 500 steps, with the
 shim's array-based `touching_object` and with metaworld's own per-contact loop.
-Host: `ml1_pick_place_native` (`envs/metaworld/host.py`), native Meta-World restored and stepped on the
-host from a jitted `lax.scan` as training steps it, `envs` envs on distinct train tasks, uniform random
-actions, in this process (`--workers 0`) or split among that many spawned processes; timed after a
-warm-up call that also starts the workers.
+Host: `ml1_pick_place_native` or `ml10_native` (`--host-env`, `envs/metaworld/host.py`), native Meta-World
+restored and stepped on the host from a jitted `lax.scan` through the trial wrapper as training steps it,
+`envs` trials on train tasks drawn at random (ML10: in equal blocks per class), uniform random actions, in
+this process (`--workers 0`) or split among that many spawned processes; timed after a warm-up call that
+also starts the workers.
 Scripted: Meta-World's scripted pick-place policy (given the goal) for one 500-step episode on
 each of the 50 train and 50 test variations of ML1 (seed 0); success as the reference counts it
 (`info["success"]` in any step of the episode) and at the episode's last step, and the first step
@@ -75,20 +77,18 @@ def bench_mjx(n_envs: int, steps: int, overrides: dict) -> tuple[float, float]:
     return n_envs * steps / (time.perf_counter() - t), compile_s
 
 
-def bench_host(n_envs: int, steps: int, workers: int) -> float:
+def bench_host(env_name: str, n_envs: int, steps: int, workers: int) -> float:
     import jax
-    import jax.numpy as jnp
-    from hyperjax_envs.metaworld.host import HostTask, NativeMetaWorld
+    from hyperjax_envs import make, trial_of
 
-    env = NativeMetaWorld(workers=workers)
-    state, _ = jax.vmap(env.reset)(jax.random.split(jax.random.key(0), n_envs), HostTask(jnp.arange(n_envs) % 50))
+    trial = trial_of(make(env_name, workers=workers))
+    state, _ = trial.reset_batch(jax.random.split(jax.random.key(0), n_envs))
 
     @jax.jit
     def run(state, key):
         def body(s, k):
-            a = jax.random.uniform(k, (n_envs, 4), minval=-1.0, maxval=1.0)
-            s, obs, r, _ = jax.vmap(env.step)(jax.random.split(k, n_envs), s, a)
-            return s, r.sum()
+            s, ts = trial.step_batch(s, jax.random.uniform(k, (n_envs, 4), minval=-1.0, maxval=1.0))
+            return s, ts.reward.sum()
 
         return jax.lax.scan(body, state, jax.random.split(key, steps))
 
@@ -200,6 +200,8 @@ def main(argv=None) -> int:
     p.add_argument("--host", action="store_true", help="time ml1_pick_place_native from a jitted scan")
     p.add_argument("--workers", type=int, nargs="+", default=[0, os.cpu_count() or 1],
                    help="host: processes stepping the batch (0: this process)")
+    p.add_argument("--host-env", default="ml1_pick_place_native", choices=["ml1_pick_place_native", "ml10_native"],
+                   help="host: which native env (ml10_native: the ten training classes, one block each)")
     p.add_argument("--scripted", action="store_true", help="scripted policy's success over 50+50 tasks")
     p.add_argument("--horizon", type=int, default=500, help="scripted: env steps per episode (at most 500)")
     p.add_argument("--tasks", type=int, default=50, help="scripted: the first N variations of each split")
@@ -215,11 +217,12 @@ def main(argv=None) -> int:
             if not native.available():
                 raise ImportError("native Meta-World is not installed: run `make metaworld`")
             if args.host:
-                print("| ML1 pick-place-v3, native Meta-World from the compiled loop | envs | workers | env-steps/s |")
+                print("| native Meta-World from the compiled loop | envs | workers | env-steps/s |")
                 print("|---|---|---|---|")
                 for n in args.envs:
                     for w in args.workers:
-                        print(f"| host | {n} | {w} | {bench_host(n, args.steps, w):,.0f} |", flush=True)
+                        sps = bench_host(args.host_env, n, args.steps, w)
+                        print(f"| {args.host_env} | {n} | {w} | {sps:,.0f} |", flush=True)
                 return 0
             if args.scripted:
                 print_scripted("native", scripted_native(args.horizon, args.tasks))

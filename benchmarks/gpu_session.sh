@@ -12,7 +12,8 @@
 #   bash benchmarks/gpu_session.sh 4   Cheetah-Dir's 5-member Standard and 30-member HN programs alone, to set against
 #                                      their rates side by side (BENCHMARKS.md, session 34)        -> members_cheetah.txt
 #   bash benchmarks/gpu_session.sh 5   native Meta-World from the compiled loop on the machine's CPU cores (0, 8, 16
-#                                      workers) beside MJX Pick-Place at the same 1536 envs        -> host_metaworld.txt
+#                                      workers) beside MJX Pick-Place at the same 1536 envs; native ML10's ten training
+#                                      classes at 200 envs                                         -> host_metaworld.txt
 # Each timeout is sized from sessions 32 (H100) and 33 (H200): brax's models compile in 10-18 s, the reference
 # humanoid in 73-99 s, the reference ant in 39-56 s, pick-place in ~70 s, the 30-member program in 159 s.
 # Rows print as they finish, so a call cut by its timeout keeps the rows before the cut (call 1 runs until 585 s
@@ -41,8 +42,10 @@ case "${1:-1}" in
     timeout 240 python3 benchmarks/bench_members.py --task cheetah_dir --cases standard hn --chunks 2 \
       --updates-per-chunk 4 2>&1 | quiet | tee "$OUT/members_cheetah.txt" ;;
   5)
-    timeout 300 python3 benchmarks/bench_metaworld.py --host --envs 192 1536 --steps 20 --workers 0 8 16 2>&1 | quiet \
+    timeout 240 python3 benchmarks/bench_metaworld.py --host --envs 192 1536 --steps 20 --workers 0 8 16 2>&1 | quiet \
       | tee "$OUT/host_metaworld.txt"
-    timeout 200 python3 benchmarks/bench_metaworld.py --envs 1536 2>&1 | quiet | tee -a "$OUT/host_metaworld.txt" ;;
+    timeout 150 python3 benchmarks/bench_metaworld.py --envs 1536 2>&1 | quiet | tee -a "$OUT/host_metaworld.txt"
+    timeout 150 python3 benchmarks/bench_metaworld.py --host --host-env ml10_native --envs 200 --steps 10 \
+      --workers 0 16 2>&1 | quiet | tee -a "$OUT/host_metaworld.txt" ;;
   *) echo "usage: bash benchmarks/gpu_session.sh 1|2|3|4|5" >&2; exit 2 ;;
 esac
