@@ -145,7 +145,8 @@ def test_parallel_runs_side_by_side_and_start_as_slots_free(tmp_path, monkeypatc
                           "--out", str(tmp_path / "o")]) == 0
     _, events, manifest = _events(tmp_path / "o" / "campaign.tar.gz")
     order = [(e["entry"], e["event"]) for e in events]
-    assert order[:2] == [("a", "started"), ("b", "started")]  # both slots taken before either run ends
+    # both slots taken before either run ends (each start is logged from its own thread, in either order)
+    assert set(order[:2]) == {("a", "started"), ("b", "started")}
     assert order.index(("c", "started")) > min(order.index(("a", "failed")), order.index(("b", "failed")))
     assert sorted(order) == sorted((n, ev) for n in "abc" for ev in ("started", "failed"))
     assert {r["status"] for r in manifest["runs"].values()} == {"failed"}
