@@ -58,12 +58,12 @@ def main(argv=None) -> int:
         return 2
     scenes = scene_names()
     files = needed_files(assets, scenes)
-    package = assets.parent
+    package, root = assets.parent, Path(args.out) / "metaworld"
     code = sorted(p.relative_to(package) for p in package.rglob("*") if p.suffix == ".py" or p.name == "py.typed")
     for rel in code:
-        (Path(args.out) / "metaworld" / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(package / rel, Path(args.out) / "metaworld" / rel)
-    dest = Path(args.out) / "metaworld" / "assets"
+        (root / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(package / rel, root / rel)
+    dest = root / "assets"
     for rel in sorted(files):
         (dest / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(assets / rel, dest / rel)
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
         mujoco.MjModel.from_xml_path(str(dest / "sawyer_xyz" / name))
     size = sum(os.path.getsize(dest / rel) for rel in files)
     print(f"{len(code)} code files and {len(files)} scene files ({size / 2**20:.1f} MiB) for {len(scenes)} scenes "
-          f"-> {dest.parent}")
+          f"-> {root}")
     return 0
 
 

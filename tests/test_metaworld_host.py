@@ -2,6 +2,7 @@
 steps exactly as the env stepping on does, and the env in a jitted, member-vmapped trial loop gives what native
 Meta-World gives on the same actions. Tests that need native Meta-World (`make metaworld`) skip without it."""
 
+import jax
 import numpy as np
 import pytest
 from hyperjax_envs.metaworld import host, native
@@ -103,13 +104,9 @@ def test_training_on_native_meta_world_resumes_bit_identically(tmp_path):
     and resumed ends in the same state as one that never stopped (the native state is in the checkpoint)."""
     import shutil
 
-    import jax
-    import jax.numpy as jnp
-
     from hyperjax import experiments
-    from hyperjax.checkpoint import Checkpointer
+    from hyperjax.analysis import load_run
     from hyperjax.runner import run
-    from hyperjax.train import make_train
 
     config = experiments.get("ml1_pick_place_bias").replace(
         env="ml1_pick_place_native", frames=2 * 8 * 25, num_envs=8, num_steps=25, gru_size=8, base_size="XS",
@@ -123,17 +120,12 @@ def test_training_on_native_meta_world_resumes_bit_identically(tmp_path):
     (b / "metrics.csv").write_text("\n".join(lines[:2]) + "\n")  # header + chunk 0
     (b / "summary.json").unlink()
     assert run("tiny", config, 1, b, resume=True, progress=False)["resumed_from_chunk"] == 1
-    trainer = make_train(config)
-    like = jax.vmap(trainer.init)(jax.random.split(jax.random.PRNGKey(0), 1), jnp.full(1, config.lr))
-    states = []
-    for out in (a, b):
-        ck = Checkpointer(out / "checkpoints")
-        states.append(ck.restore(like))
-        ck.close()
-    for x, y in zip(jax.tree.leaves(states[0]), jax.tree.leaves(states[1]), strict=True):
+    ended, resumed = load_run(a), load_run(b)
+    assert ended.step == resumed.step == 2
+    for x, y in zip(jax.tree.leaves(ended.state), jax.tree.leaves(resumed.state), strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
-    assert not np.array_equal(np.asarray(states[0].env.trial_state.env_state.bits),
-                              np.asarray(like.env.trial_state.env_state.bits))  # the envs did move
+    assert not np.array_equal(np.asarray(ended.state.env.trial_state.env_state.bits),
+                              np.asarray(load_run(a, step=1).state.env.trial_state.env_state.bits))  # the envs moved
 
 
 @needs_metaworld

@@ -301,10 +301,10 @@ class NativeMetaWorld:
         lead = bits.shape[:-1]
         bits, actions = bits.reshape(-1, bits.shape[-1]), actions.reshape(-1, actions.shape[-1])
         n_chunks = min(self.n_workers, -(-len(bits) // MIN_CHUNK))
-        chunks = np.array_split(np.arange(len(bits)), max(n_chunks, 1))
         if n_chunks <= 1:
             parts = [step_native(self.env_name, self.reward_version, bits, actions)]
         else:
+            chunks = np.array_split(np.arange(len(bits)), n_chunks)
             parts = list(_pool(self.n_workers).map(
                 _step_chunk, [(self.env_name, self.reward_version, bits[c], actions[c]) for c in chunks]))
         return tuple(np.concatenate(p).reshape(lead + p[0].shape[1:]) for p in zip(*parts, strict=True))
@@ -348,8 +348,9 @@ class NativeML10:
 
     @functools.cached_property
     def members(self) -> tuple[NativeMetaWorld, ...]:
-        return tuple(NativeMetaWorld(name, "ML10", self.split, self.task_seed, "v2", self.workers,
-                                     self.episode_length, self.episodes_per_trial) for name in self.class_names)
+        return tuple(NativeMetaWorld(env_name=name, benchmark="ML10", split=self.split, task_seed=self.task_seed,
+                                     reward_version="v2", workers=self.workers, episode_length=self.episode_length,
+                                     episodes_per_trial=self.episodes_per_trial) for name in self.class_names)
 
 
 def _check(split: str, workers: int) -> None:
