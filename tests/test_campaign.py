@@ -176,7 +176,8 @@ def test_an_alone_entry_runs_by_itself(tmp_path, monkeypatch):
     _, events, _ = _events(tmp_path / "o" / "campaign.tar.gz")
     order = [(e["entry"], e["event"]) for e in events]
     assert order[:4] == [("a", "started"), ("a", "failed"), ("b", "started"), ("b", "failed")]
-    assert order[4:6] == [("c", "started"), ("d", "started")]  # side by side again after it
+    # side by side again after it (each start is logged from its own thread, in either order)
+    assert set(order[4:6]) == {("c", "started"), ("d", "started")}
 
     loaded = campaign.load_plan(plan, tmp_path / "s")
     assert [[e.name for e in b] for b in campaign.batches(list(loaded.entries))] == [["a"], ["b"], ["c", "d"]]
